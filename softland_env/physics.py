@@ -1,0 +1,241 @@
+"""The physics core: the study's equations of motion and their event-accurate integration.
+
+This module is the only place where the equations of motion live. The single env, the vector env,
+the baselines and the Monte Carlo harness all advance the stage through :func:`advance`.
+
+State (SI units throughout):
+
+- ``h``: altitude above the pad [m]
+- ``v``: speed, positive downward [m/s]
+- ``m``: mass [kg]
+
+Control: ``flow``, the fuel mass flow of the main engine [kg/s] (0 when the engine is off).
+
+Equations (the study's, with drag opposing the motion)::
+
+    dh/dt = -v
+    dv/dt = g - (beta * flow + drag_area * rho(h) * v * |v|) / m
+    dm/dt = -flow
+
+where ``drag_area = cx * S / 2`` times the scenario's density factor, and ``rho(h)`` is the study's
+cubic air-density polynomial (clipped at zero, valid up to 20 km).
+
+Integration is classical RK4 over the control cycle (optionally in sub-steps). Three events are
+located inside a step, not at its end, because a switch misplaced by one 0.04 s cycle changes the
+landing speed by up to ~15 m/s:
+
+- the altitude reaching ``level`` (0 for touchdown; a positive level is used for altitude-triggered
+  ignition by the study's programme),
+- the speed reaching 0 with the engine on (the engine shuts down, the stage then free-falls),
+- the mass reaching ``dry_mass`` with the engine on (burnout; exact, since the flow is constant).
+
+Each event time is found by a bracketed Newton iteration on the RK4 map itself (to 1e-10 m or
+1e-10 m/s), so the state at the event is the RK4 state at that instant.
+
+The functions are compiled with numba when it is installed (``pip install softland[fast]``) and run
+as plain Python otherwise: the same source serves both, so the results agree to float rounding.
+"""
+
+from __future__ import annotations
+
+import os
+
+try:  # numba is an optional accelerator: the same source runs as plain Python without it.
+    if os.environ.get("SOFTLAND_DISABLE_NUMBA", "") not in ("", "0"):
+        raise ImportError("disabled by SOFTLAND_DISABLE_NUMBA")
+    from numba import njit as _numba_njit
+
+    def njit(func):  # noqa: D103 - thin alias with the project's options
+        return _numba_njit(cache=True, nogil=True)(func)
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised in a subprocess test
+
+    def njit(func):  # noqa: D103
+        return func
+
+    HAVE_NUMBA = False
+
+# The study's air-density polynomial, rho(h) = R0 + R1 k + R2 k^2 + R3 k^3 [kg/m^3], k = h / 1000 m.
+RHO_COEFFS = (1.22235514, -0.11422776, 0.00368329, -0.404e-3)
+_R0, _R1, _R2, _R3 = RHO_COEFFS
+
+# Event bits returned by :func:`advance`.
+EV_LEVEL = 1  # altitude reached ``level`` (touchdown when level == 0)
+EV_STOP = 2  # speed reached 0 with the engine on: engine shut down
+EV_BURNOUT = 4  # mass reached the dry mass: engine shut down
+
+_LOCATE_TOL = 1e-10
+_LOCATE_MAX_ITER = 60
+
+
+@njit
+def air_density(h):
+    """Air density [kg/m^3] at altitude ``h`` [m] from the study's polynomial, never negative."""
+    k = h * 1e-3
+    rho = _R0 + k * (_R1 + k * (_R2 + k * _R3))
+    if rho < 0.0:
+        rho = 0.0
+    return rho
+
+
+@njit
+def acceleration(h, v, m, thrust, drag_area, gravity):
+    """Downward acceleration dv/dt [m/s^2] for thrust [N] and ``drag_area`` = cx*S/2*factor [m^2]."""
+    return gravity - (thrust + drag_area * air_density(h) * v * abs(v)) / m
+
+
+@njit
+def specific_force(h, v, m, flow, beta, drag_area):
+    """What an accelerometer on the stage reads: the non-gravitational acceleration, up [m/s^2]."""
+    return (beta * flow + drag_area * air_density(h) * v * abs(v)) / m
+
+
+@njit
+def rk4(h, v, m, flow, tau, beta, drag_area, gravity):
+    """One classical RK4 step of length ``tau`` [s] at constant ``flow`` [kg/s]. Mass is exact."""
+    thrust = beta * flow
+    half = 0.5 * tau
+    m_half = m - half * flow
+    m_end = m - tau * flow
+    a1 = acceleration(h, v, m, thrust, drag_area, gravity)
+    v2 = v + half * a1
+    a2 = acceleration(h - half * v, v2, m_half, thrust, drag_area, gravity)
+    v3 = v + half * a2
+    a3 = acceleration(h - half * v2, v3, m_half, thrust, drag_area, gravity)
+    v4 = v + tau * a3
+    a4 = acceleration(h - tau * v3, v4, m_end, thrust, drag_area, gravity)
+    h_new = h - tau * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+    v_new = v + tau * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+    return h_new, v_new, m_end
+
+
+@njit
+def locate(h, v, m, flow, t_max, beta, drag_area, gravity, on_speed, level):
+    """Time in (0, t_max] at which the RK4 solution from (h, v, m) crosses an event surface.
+
+    ``on_speed`` False: the altitude reaches ``level``; True: the speed reaches 0. The caller
+    guarantees a sign change over [0, t_max]. Bracketed Newton: quadratic where the crossing is
+    transversal, bisection where it is tangent (a perfect hoverslam has h and v vanish together).
+    """
+    lo = 0.0
+    hi = t_max
+    g0 = v if on_speed else h - level
+    h1, v1, _ = rk4(h, v, m, flow, t_max, beta, drag_area, gravity)
+    g1 = v1 if on_speed else h1 - level
+    tau = t_max * g0 / (g0 - g1) if g0 != g1 else t_max
+    thrust = beta * flow
+    for _ in range(_LOCATE_MAX_ITER):
+        hh, vv, mm = rk4(h, v, m, flow, tau, beta, drag_area, gravity)
+        if on_speed:
+            val = vv
+            slope = acceleration(hh, vv, mm, thrust, drag_area, gravity)
+        else:
+            val = hh - level
+            slope = -vv
+        if val > 0.0:
+            lo = tau
+        else:
+            hi = tau
+        if abs(val) < _LOCATE_TOL or hi - lo < 1e-14:
+            break
+        nxt = tau - val / slope if slope != 0.0 else 0.5 * (lo + hi)
+        if not (lo < nxt < hi):
+            nxt = 0.5 * (lo + hi)
+        tau = nxt
+    return tau
+
+
+@njit
+def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps):
+    """Advance the stage by one control cycle ``dt`` [s] at commanded ``flow`` [kg/s].
+
+    Events inside the cycle are located (see the module docstring). On the altitude event the
+    function returns at once, with ``h == level`` exactly, so the caller can act (touchdown ends the
+    episode; a trigger level ignites the engine and continues with the time left).
+
+    Returns ``(h, v, m, flow, elapsed, events)``: the new state, the flow after the cycle (0 if the
+    engine shut down), the time actually advanced [s] (``dt`` unless the altitude event stopped it)
+    and the bitwise OR of the ``EV_*`` events that happened.
+    """
+    events = 0
+    elapsed = 0.0
+    sub = dt / substeps
+    for _ in range(substeps):
+        t_left = sub
+        while t_left > 0.0:
+            if flow > 0.0 and v <= 0.0:  # engine lit while not descending: shuts down at once
+                flow = 0.0
+                events |= EV_STOP
+                continue
+            if flow > 0.0 and m <= dry_mass:
+                flow = 0.0
+                events |= EV_BURNOUT
+                continue
+            h1, v1, m1 = rk4(h, v, m, flow, t_left, beta, drag_area, gravity)
+            tau = t_left
+            kind = 0
+            if h1 <= level:
+                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level)
+                kind = EV_LEVEL
+            if flow > 0.0 and v1 <= 0.0:
+                t_stop = locate(h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0)
+                if kind == 0 or t_stop < tau:
+                    tau = t_stop
+                    kind = EV_STOP
+            if flow > 0.0 and m1 < dry_mass:
+                t_burnout = (m - dry_mass) / flow
+                if kind == 0 or t_burnout < tau:
+                    tau = t_burnout
+                    kind = EV_BURNOUT
+            if kind == 0:
+                h, v, m = h1, v1, m1
+                elapsed += t_left
+                break
+            h, v, m = rk4(h, v, m, flow, tau, beta, drag_area, gravity)
+            elapsed += tau
+            t_left -= tau
+            events |= kind
+            if kind == EV_LEVEL:
+                return level, v, m, flow, elapsed, events
+            flow = 0.0
+            if kind == EV_STOP:
+                v = 0.0
+            else:
+                m = dry_mass
+    return h, v, m, flow, elapsed, events
+
+
+def simulate_trajectory(h, v, m, flow, duration, beta, drag_area, gravity, dry_mass, dt=0.04):
+    """Sample a constant-flow trajectory every ``dt`` until touchdown or ``duration`` [s].
+
+    Plain Python convenience for plots and design work; each cycle goes through :func:`advance`.
+    Returns a list of ``(t, h, v, m, flow)`` tuples.
+    """
+    t = 0.0
+    out = [(t, h, v, m, flow)]
+    while t < duration - 1e-12:
+        h, v, m, flow, elapsed, events = advance(
+            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
+        )
+        t += elapsed
+        out.append((t, h, v, m, flow))
+        if events & EV_LEVEL:
+            break
+    return out
+
+
+__all__ = [
+    "EV_BURNOUT",
+    "EV_LEVEL",
+    "EV_STOP",
+    "HAVE_NUMBA",
+    "RHO_COEFFS",
+    "acceleration",
+    "advance",
+    "air_density",
+    "locate",
+    "rk4",
+    "simulate_trajectory",
+    "specific_force",
+]

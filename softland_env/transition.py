@@ -1,0 +1,215 @@
+"""One env transition (action -> flow -> physics -> reward, observation), shared by every env.
+
+The single env (:class:`softland_env.env.SoftLandingEnv`) calls :func:`env_step` and
+:func:`observe` on one state row; the vector env calls :func:`step_batch` on N rows. Both therefore
+run the same code, compiled by numba when it is installed.
+
+A state row is a float64 vector indexed by the ``S_*`` constants below, a scenario row holds the
+episode's drawn physical values (``P_*``) and ``cfg`` holds the env's settings (``C_*``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from softland_env.config import StageParameters
+from softland_env.physics import EV_LEVEL, EV_STOP, advance, njit, specific_force
+
+# State row.
+S_ALTITUDE = 0  # h [m]
+S_SPEED = 1  # v [m/s], downward
+S_MASS = 2  # m [kg]
+S_FLOW = 3  # fuel flow now [kg/s], 0 when the engine is off
+S_TIME = 4  # time since the start of the leg [s]
+S_FUEL_USED = 5  # fuel burned so far [kg]
+S_IGNITIONS_LEFT = 6  # how many more times the engine can be lit
+S_SPECIFIC_FORCE = 7  # accelerometer reading [m/s^2], up
+S_IGNITION_ALTITUDE = 8  # altitude at the first ignition [m], -1 before
+S_STOP_ALTITUDE = 9  # altitude where the speed reached 0 with the engine on [m], -1 if never
+S_BURN_TIME = 10  # time with the engine lit [s]
+S_LANDING_SPEED = 11  # speed at touchdown [m/s], -1 before
+N_STATE = 12
+
+# Scenario row.
+P_EXHAUST_VELOCITY = 0  # beta [m/s]
+P_DRAG_AREA = 1  # cx * S / 2 * density factor [m^2]
+P_INITIAL_MASS = 2  # [kg]
+P_INITIAL_SPEED = 3  # [m/s]
+N_PARAMS = 4
+
+# Settings.
+C_GRAVITY = 0
+C_DT = 1
+C_MIN_FLOW = 2
+C_MAX_FLOW = 3
+C_DRY_MASS = 4
+C_SUBSTEPS = 5
+C_MAX_TIME = 6
+C_FUEL_PENALTY = 7  # reward per kg of fuel burned (subtracted)
+C_SOFT_BONUS = 8  # reward at a zero-speed touchdown
+C_BONUS_SPEED_SCALE = 9  # [m/s], the bonus decays as exp(-v / scale)
+C_IMPACT_PENALTY = 10  # reward per m/s of landing speed (subtracted)
+C_ALTITUDE_SCALE = 11  # [m], observation scale of the altitude
+C_MAX_IGNITIONS = 12
+N_CFG = 13
+
+# Observation scales (the observation table in the env's docstring).
+SPEED_SCALE = 200.0  # m/s
+ACCEL_SCALE = 50.0  # m/s^2
+FUEL_SCALE = 2000.0  # kg
+STOPPING_DECEL_CAP = 500.0  # m/s^2
+N_OBS = 7
+
+
+@njit
+def throttle_to_flow(action, min_flow, max_flow):
+    """Commanded flow [kg/s]: 0 for ``action <= 0``, else 60 % + 40 % * action of full flow."""
+    if action > 0.0:
+        if action > 1.0:
+            action = 1.0
+        return min_flow + (max_flow - min_flow) * action
+    return 0.0
+
+
+@njit
+def env_step(state, scenario, cfg, action):
+    """Apply one action for one cycle, in place. Returns ``(reward, terminated, truncated)``."""
+    command = throttle_to_flow(action, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW])
+    flow = state[S_FLOW]
+    if command > 0.0:
+        if flow > 0.0:
+            flow = command
+        elif state[S_IGNITIONS_LEFT] >= 1.0:
+            state[S_IGNITIONS_LEFT] -= 1.0
+            if state[S_IGNITION_ALTITUDE] < 0.0:
+                state[S_IGNITION_ALTITUDE] = state[S_ALTITUDE]
+            flow = command
+    else:
+        flow = 0.0
+    mass_before = state[S_MASS]
+    flow_lit = flow
+    h, v, m, flow, elapsed, events = advance(
+        state[S_ALTITUDE],
+        state[S_SPEED],
+        mass_before,
+        flow,
+        cfg[C_DT],
+        scenario[P_EXHAUST_VELOCITY],
+        scenario[P_DRAG_AREA],
+        cfg[C_GRAVITY],
+        cfg[C_DRY_MASS],
+        0.0,
+        int(cfg[C_SUBSTEPS]),
+    )
+    fuel = mass_before - m
+    if (events & EV_STOP) != 0 and state[S_STOP_ALTITUDE] < 0.0:
+        state[S_STOP_ALTITUDE] = h if (events & EV_LEVEL) == 0 else 0.0
+    if flow_lit > 0.0:  # the flow is constant while lit, so the burn lasted fuel / flow
+        state[S_BURN_TIME] += fuel / flow_lit
+    state[S_ALTITUDE] = h
+    state[S_SPEED] = v
+    state[S_MASS] = m
+    state[S_FLOW] = flow
+    state[S_TIME] += elapsed
+    state[S_FUEL_USED] += fuel
+    state[S_SPECIFIC_FORCE] = specific_force(
+        h, v, m, flow, scenario[P_EXHAUST_VELOCITY], scenario[P_DRAG_AREA]
+    )
+    reward = -cfg[C_FUEL_PENALTY] * fuel
+    terminated = (events & EV_LEVEL) != 0
+    if terminated:
+        state[S_LANDING_SPEED] = v
+        reward += cfg[C_SOFT_BONUS] * math.exp(-v / cfg[C_BONUS_SPEED_SCALE])
+        reward -= cfg[C_IMPACT_PENALTY] * v
+    truncated = (not terminated) and state[S_TIME] >= cfg[C_MAX_TIME] - 1e-9
+    return reward, terminated, truncated
+
+
+@njit
+def observe(state, cfg, out):
+    """Write the observation of a state row into ``out`` (float32, see the env's table)."""
+    h = state[S_ALTITUDE]
+    v = state[S_SPEED]
+    out[0] = h / cfg[C_ALTITUDE_SCALE]
+    out[1] = v / SPEED_SCALE
+    out[2] = state[S_SPECIFIC_FORCE] / ACCEL_SCALE
+    out[3] = state[S_FLOW] / cfg[C_MAX_FLOW]
+    out[4] = state[S_FUEL_USED] / FUEL_SCALE
+    out[5] = state[S_IGNITIONS_LEFT] / cfg[C_MAX_IGNITIONS]
+    stopping = 0.0
+    if v > 0.0:
+        stopping = v * v / (2.0 * max(h, 1.0))
+        if stopping > STOPPING_DECEL_CAP:
+            stopping = STOPPING_DECEL_CAP
+    out[6] = stopping / ACCEL_SCALE
+
+
+@njit
+def step_batch(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
+    """:func:`env_step` and :func:`observe` over N rows, outputs written in place."""
+    for i in range(state.shape[0]):
+        r, te, tr = env_step(state[i], scenario[i], cfg, actions[i])
+        rewards[i] = r
+        terminated[i] = te
+        truncated[i] = tr
+        observe(state[i], cfg, obs[i])
+
+
+@njit
+def observe_batch(state, cfg, obs):
+    for i in range(state.shape[0]):
+        observe(state[i], cfg, obs[i])
+
+
+def make_cfg(
+    stage: StageParameters,
+    *,
+    max_time: float,
+    max_ignitions: int,
+    fuel_penalty: float,
+    soft_landing_bonus: float,
+    bonus_speed_scale: float,
+    impact_penalty: float,
+) -> np.ndarray:
+    """The settings vector of an env."""
+    cfg = np.zeros(N_CFG, dtype=np.float64)
+    cfg[C_GRAVITY] = stage.gravity
+    cfg[C_DT] = stage.dt
+    cfg[C_MIN_FLOW] = stage.min_flow
+    cfg[C_MAX_FLOW] = stage.max_flow
+    cfg[C_DRY_MASS] = stage.dry_mass
+    cfg[C_SUBSTEPS] = stage.substeps
+    cfg[C_MAX_TIME] = max_time
+    cfg[C_FUEL_PENALTY] = fuel_penalty
+    cfg[C_SOFT_BONUS] = soft_landing_bonus
+    cfg[C_BONUS_SPEED_SCALE] = bonus_speed_scale
+    cfg[C_IMPACT_PENALTY] = impact_penalty
+    cfg[C_ALTITUDE_SCALE] = stage.initial_altitude
+    cfg[C_MAX_IGNITIONS] = max_ignitions
+    return cfg
+
+
+def initial_rows(
+    stage: StageParameters, scenario: Mapping[str, float], max_ignitions: int, state, params
+) -> None:
+    """Fill a state row and a scenario row for the start of an episode, in place."""
+    values = stage.episode_values(scenario)
+    params[P_EXHAUST_VELOCITY] = values["exhaust_velocity"]
+    params[P_DRAG_AREA] = values["drag_area"]
+    params[P_INITIAL_MASS] = values["initial_mass"]
+    params[P_INITIAL_SPEED] = values["initial_speed"]
+    state[:] = 0.0
+    state[S_ALTITUDE] = stage.initial_altitude
+    state[S_SPEED] = values["initial_speed"]
+    state[S_MASS] = values["initial_mass"]
+    state[S_IGNITIONS_LEFT] = max_ignitions
+    state[S_IGNITION_ALTITUDE] = -1.0
+    state[S_STOP_ALTITUDE] = -1.0
+    state[S_LANDING_SPEED] = -1.0
+    state[S_SPECIFIC_FORCE] = specific_force(
+        stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
+        values["exhaust_velocity"], values["drag_area"],
+    )
