@@ -46,7 +46,7 @@ try:  # numba is an optional accelerator: the same source runs as plain Python w
     from numba import njit as _numba_njit
 
     def njit(func):  # noqa: D103 - thin alias with the project's options
-        return _numba_njit(cache=True, nogil=True)(func)
+        return _numba_njit(cache=False, nogil=True)(func)
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised in a subprocess test
@@ -175,14 +175,20 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
             h1, v1, m1 = rk4(h, v, m, flow, t_left, beta, drag_area, gravity)
             tau = t_left
             kind = 0
-            if h1 <= level:
-                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level)
-                kind = EV_LEVEL
             if flow > 0.0 and v1 <= 0.0:
+                # With thrust the speed turns negative and the altitude rises again, so a
+                # touchdown can hide inside the cycle even when h1 > level: look up to the stop.
                 t_stop = locate(h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0)
-                if kind == 0 or t_stop < tau:
+                h_stop, _v, _m = rk4(h, v, m, flow, t_stop, beta, drag_area, gravity)
+                if h_stop <= level:
+                    tau = locate(h, v, m, flow, t_stop, beta, drag_area, gravity, False, level)
+                    kind = EV_LEVEL
+                else:
                     tau = t_stop
                     kind = EV_STOP
+            elif h1 <= level:
+                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level)
+                kind = EV_LEVEL
             if flow > 0.0 and m1 < dry_mass:
                 t_burnout = (m - dry_mass) / flow
                 if kind == 0 or t_burnout < tau:
@@ -239,3 +245,36 @@ __all__ = [
     "simulate_trajectory",
     "specific_force",
 ]
+
+
+@njit
+def advance_triggered(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger, flow_on):
+    """One cycle in which an unlit engine ignites the instant the altitude crosses ``trigger``.
+
+    The study's programme ignites on an altitude trigger, not on the control clock. With
+    ``flow > 0`` (already lit) or ``trigger <= 0`` this is :func:`advance` with level 0. Otherwise
+    the stage free-falls to ``trigger``; if it gets there within the cycle the engine lights at
+    ``flow_on`` for the rest of the cycle. Returns :func:`advance`'s tuple, plus
+    ``t_lit``: the instant of ignition within the cycle [s], -1 if the engine was not lit in it.
+    """
+    if flow > 0.0 or trigger <= 0.0 or h <= trigger:
+        if flow <= 0.0 and trigger > 0.0 and h <= trigger:  # already below: light now
+            flow = flow_on
+            h, v, m, flow, elapsed, events = advance(
+                h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
+            )
+            return h, v, m, flow, elapsed, events, 0.0
+        h, v, m, flow, elapsed, events = advance(
+            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
+        )
+        return h, v, m, flow, elapsed, events, -1.0
+    h, v, m, _, t1, ev1 = advance(h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, trigger, 1)
+    if (ev1 & EV_LEVEL) == 0:
+        return h, v, m, 0.0, t1, ev1, -1.0
+    rest = dt - t1
+    if rest <= 0.0:
+        return h, v, m, flow_on, t1, 0, t1
+    h, v, m, flow, t2, ev2 = advance(
+        h, v, m, flow_on, rest, beta, drag_area, gravity, dry_mass, 0.0, 1
+    )
+    return h, v, m, flow, t1 + t2, ev2, t1

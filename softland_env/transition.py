@@ -213,3 +213,15 @@ def initial_rows(
         stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
         values["exhaust_velocity"], values["drag_area"],
     )
+
+
+@njit
+def step_active(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
+    """:func:`step_batch` restricted to the rows where ``active`` is True (others untouched)."""
+    for i in range(state.shape[0]):
+        if active[i]:
+            r, te, tr = env_step(state[i], scenario[i], cfg, actions[i])
+            rewards[i] = r
+            terminated[i] = te
+            truncated[i] = tr
+            observe(state[i], cfg, obs[i])

@@ -1,0 +1,101 @@
+"""What the baselines share: SB3's ``predict`` over batches, and decoding of the observation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from softland_env import transition as tr
+from softland_env.config import StageParameters
+
+
+@dataclass
+class Measurements:
+    """The observation in SI units (arrays over the batch)."""
+
+    altitude: np.ndarray  # [m]
+    speed: np.ndarray  # [m/s], downward
+    specific_force: np.ndarray  # accelerometer [m/s^2], up
+    flow: np.ndarray  # fuel flow now [kg/s], 0 when off
+    fuel_used: np.ndarray  # [kg]
+    ignitions_left: np.ndarray  # fraction of max_ignitions
+
+
+def decode(obs: np.ndarray, stage: StageParameters) -> Measurements:
+    o = np.asarray(obs, dtype=np.float64)
+    return Measurements(
+        altitude=o[:, 0] * stage.initial_altitude,
+        speed=o[:, 1] * tr.SPEED_SCALE,
+        specific_force=o[:, 2] * tr.ACCEL_SCALE,
+        flow=o[:, 3] * stage.max_flow,
+        fuel_used=o[:, 4] * tr.FUEL_SCALE,
+        ignitions_left=o[:, 5],
+    )
+
+
+def flow_to_action(flow: np.ndarray, lit: np.ndarray, stage: StageParameters) -> np.ndarray:
+    """Env action for a wanted flow [kg/s] where ``lit``, engine off elsewhere.
+
+    The throttle floor maps to a tiny positive action, never 0: 0 would shut the engine down.
+    """
+    span = stage.max_flow - stage.min_flow
+    a = np.clip((np.asarray(flow, dtype=np.float64) - stage.min_flow) / span, 1e-6, 1.0)
+    return np.where(lit, a, -1.0)
+
+
+def air_density(h: np.ndarray) -> np.ndarray:
+    """The study's density polynomial (numpy, for the controllers' own models)."""
+    from softland_env.physics import RHO_COEFFS
+
+    k = np.asarray(h, dtype=np.float64) * 1e-3
+    r0, r1, r2, r3 = RHO_COEFFS
+    return np.maximum(r0 + k * (r1 + k * (r2 + k * r3)), 0.0)
+
+
+class BaselinePolicy:
+    """A controller with SB3's ``predict`` interface, acting on a batch of observations.
+
+    Subclasses implement :meth:`act` on decoded measurements with a per-episode memory array
+    (one row per env, ``memory_size`` columns), reset where ``episode_start`` is True. The memory
+    travels as SB3's recurrent ``state``, so SB3's ``evaluate_policy`` drives these controllers
+    on any VecEnv.
+    """
+
+    name = "baseline"
+    memory_size = 1
+
+    def __init__(self, stage: StageParameters | None = None) -> None:
+        self.stage = stage or StageParameters()
+
+    def initial_memory(self, n: int) -> np.ndarray:
+        return np.zeros((n, self.memory_size))
+
+    def act(self, m: Measurements, memory: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None, :]
+        n = obs.shape[0]
+        memory = state
+        if memory is None or np.shape(memory)[0] != n:
+            memory = self.initial_memory(n)
+        elif episode_start is not None and np.any(episode_start):
+            memory = np.array(memory, dtype=np.float64, copy=True)
+            memory[np.asarray(episode_start, dtype=bool)] = self.initial_memory(1)[0]
+        actions = self.act(decode(obs, self.stage), memory).astype(np.float32).reshape(n, 1)
+        return (actions[0] if single else actions), memory
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        """One observation to one action (for stateless use, e.g. gymnasium loops: see predict)."""
+        return self.predict(observation)[0]

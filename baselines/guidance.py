@@ -1,0 +1,75 @@
+"""A closed-loop guidance of ours: constant-deceleration hoverslam with measured drag and thrust.
+
+It uses only what the env's observation holds and only the design values of the stage:
+
+- Stopping deceleration: to stop exactly at the ground from (h, V) at constant deceleration takes
+  ``a_req = V^2 / (2 h)`` [m/s^2]. On the ideal path it stays constant, so tracking it each cycle
+  is a feedback law that corrects any error by the next cycle.
+- Drag: in free fall the accelerometer reads drag per mass alone, so the drag area per mass
+  ``kappa = f / (rho(h) V^2)`` is measured, not assumed; during the burn the drag is predicted as
+  ``kappa rho(h) V^2`` scaled by the mass ratio (design mass minus the fuel burned).
+- Thrust: once lit, ``theta = (f - drag) / flow`` [m/s^2 per kg/s] is measured each cycle (it holds
+  the unknown beta / m); before that the design value ``beta / m`` is used.
+- Ignition: when ``a_req`` reaches ``ignition_margin`` times the net deceleration that full flow
+  gives at the design thrust, drag left out (it helps at ignition but fades as the stage slows). A margin below 1 leaves room for a heavier or weaker stage
+  than the design; it costs a little fuel (gravity losses of a longer, gentler burn).
+- Burn: the flow that delivers ``a_req + g`` of specific force, within 195 ... 325 kg/s.
+
+``ignition_margin`` is tuned on the validation scenario set, never the test set (see
+``python -m baselines.tune_guidance``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
+from softland_env.config import StageParameters
+
+#: Tuned on the validation set (see docs/baselines.md for the sweep).
+DEFAULT_IGNITION_MARGIN = 0.93
+
+
+class GuidancePolicy(BaselinePolicy):
+    """Constant-deceleration guidance with measured drag and thrust (see the module docstring)."""
+
+    name = "guidance"
+    memory_size = 3  # lit flag, kappa (drag area per mass), mass at the kappa measurement
+
+    def __init__(
+        self, stage: StageParameters | None = None, ignition_margin: float = DEFAULT_IGNITION_MARGIN
+    ) -> None:
+        super().__init__(stage)
+        if not (0.0 < ignition_margin <= 1.0):
+            raise ValueError(f"ignition_margin must be in (0, 1], got {ignition_margin!r}")
+        self.ignition_margin = float(ignition_margin)
+
+    def initial_memory(self, n: int) -> np.ndarray:
+        mem = np.zeros((n, self.memory_size))
+        mem[:, 1] = self.stage.drag_area / self.stage.initial_mass
+        mem[:, 2] = self.stage.initial_mass
+        return mem
+
+    def act(self, m: Measurements, memory: np.ndarray) -> np.ndarray:
+        s = self.stage
+        h = np.maximum(m.altitude, 1e-3)
+        v = m.speed
+        mass = s.initial_mass - m.fuel_used  # design mass minus what was burned
+        rho_v2 = air_density(h) * v * np.abs(v)
+        lit_before = memory[:, 0] > 0
+        engine_on = m.flow > 0
+        # free fall: the accelerometer reads drag per mass alone
+        measure = ~engine_on & (rho_v2 > 1.0)
+        memory[measure, 1] = m.specific_force[measure] / rho_v2[measure]
+        memory[measure, 2] = mass[measure]
+        drag = memory[:, 1] * rho_v2 * memory[:, 2] / mass
+        theta_design = s.exhaust_velocity / mass
+        theta = np.where(engine_on, (m.specific_force - drag) / np.maximum(m.flow, 1e-9),
+                         theta_design)
+        a_req = np.maximum(v, 0.0) ** 2 / (2.0 * h)
+        a_full = theta_design * s.max_flow - s.gravity  # drag left out: it fades as V drops
+        ignite = ~lit_before & (a_req >= self.ignition_margin * a_full)
+        lit = lit_before | ignite
+        memory[:, 0] = lit
+        flow = (a_req + s.gravity - drag) / theta
+        return flow_to_action(flow, lit, s)

@@ -1,0 +1,144 @@
+"""Case 2 of the study: the Letov-style LQR correction of the thrust, and its ignition correction.
+
+Deviations from the design trajectory, ``y1 = h - h*(tau)``, ``y2 = V - V*(tau)``, linearised with
+the mass held constant::
+
+    dy1/dt = -y2
+    dy2/dt = a y2 + b du,     a = -cx rho(h) S V / m,   b = -beta / m
+
+Cost: the integral of y1^2 + y2^2 + du^2 (N = I, q = 1). The study solves the algebraic Riccati
+equation in closed form (:func:`riccati_closed_form`, checked against scipy in the tests) and
+commands ``du = -b p21 y1 - b p22 y2`` every cycle, with a and b from the current measurements and
+the estimated mass (design mass minus the fuel burned); ``u = u* + du`` within 195 ... 325 kg/s.
+
+Choices the study leaves open (see docs/reproduction.md for their effect):
+
+- ``alignment``: ``"ignition"`` (default) reads h*, V* at the time since the actual ignition;
+  ``"clock"`` at the time since the start of the leg, shifted by the design ignition time.
+- ``ignition_correction``: ``"phase"`` (default) applies the study's correction causally: each
+  cycle of the free fall compares the measured speed with the design free-fall speed at the same
+  altitude and ignites once ``h <= h_on + 1.1 V (V - V*) m* / ((u* + 20) beta)``; ``"none"``
+  ignites at the design height.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
+from baselines.programme import design_programme, design_trajectory, freefall_phase_curve
+from softland_env.config import StageParameters
+
+ALIGNMENTS = ("ignition", "clock")
+IGNITION_CORRECTIONS = ("phase", "none")
+
+
+def riccati_closed_form(a: np.ndarray | float, b: np.ndarray | float):
+    """The study's closed-form solution (p11, p12, p22) of N + A'P + PA - PBB'P/q = 0."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    p12 = 1.0 / b
+    p22 = (a + np.sqrt(a * a - b * b * (-1.0 + 2.0 / b))) / (b * b)
+    p11 = p12 * (a - b * b * p22)
+    return p11, p12, p22
+
+
+def lqr_correction(h, v, mass, y1, y2, stage: StageParameters):
+    """The study's flow correction du [kg/s] for deviations y1 [m], y2 [m/s] (arrays)."""
+    a = -stage.drag_coefficient * air_density(h) * stage.reference_area * v / mass
+    b = -stage.exhaust_velocity / mass
+    _p11, p12, p22 = riccati_closed_form(a, b)
+    return -b * p12 * y1 - b * p22 * y2
+
+
+class LetovLQR:
+    """The design tables and the law, shared by the env policy and the study's reproduction."""
+
+    def __init__(
+        self,
+        stage: StageParameters,
+        grid: bool,
+        alignment: str = "ignition",
+        ignition_correction: str = "phase",
+    ) -> None:
+        if alignment not in ALIGNMENTS:
+            raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
+        if ignition_correction not in IGNITION_CORRECTIONS:
+            raise ValueError(
+                f"ignition_correction must be one of {IGNITION_CORRECTIONS}, got {ignition_correction!r}"
+            )
+        self.stage = stage
+        self.alignment = alignment
+        self.ignition_correction = ignition_correction
+        prog = design_programme(stage)
+        self.programme = prog
+        self.tau, self.h_ref, self.v_ref, _m = design_trajectory(stage, prog, grid=grid)
+        if grid:
+            self.flow_ref = prog.grid_flow
+            self.trigger_altitude = prog.grid_trigger_altitude
+            self.ignition_time = prog.grid_ignition_cycle * stage.dt
+        else:
+            self.flow_ref = prog.flow
+            self.trigger_altitude = prog.ignition_altitude
+            self.ignition_time = prog.ignition_time
+        self.ff_h, self.ff_v = freefall_phase_curve(stage)
+        self.v_on = float(np.interp(self.trigger_altitude, self.ff_h, self.ff_v))
+
+    def trigger(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Ignition altitude [m] for the coming cycle, from the current measurement."""
+        base = np.full(np.shape(h), self.trigger_altitude)
+        if self.ignition_correction == "none":
+            return base
+        v_design = np.interp(h, self.ff_h, self.ff_v)
+        excess = np.maximum(v - v_design, 0.0)
+        s = self.stage
+        shift = 1.1 * v * excess * s.initial_mass / ((self.flow_ref + 20.0) * s.exhaust_velocity)
+        return base + shift
+
+    def flow(self, h, v, fuel_used, tau) -> np.ndarray:
+        """Commanded flow [kg/s] at ``tau`` [s] on the design trajectory's time axis."""
+        h_ref = np.interp(tau, self.tau, self.h_ref, right=0.0)
+        v_ref = np.interp(tau, self.tau, self.v_ref, right=0.0)
+        mass = self.stage.initial_mass - fuel_used
+        du = lqr_correction(h, v, mass, h - h_ref, v - v_ref, self.stage)
+        return np.clip(self.flow_ref + du, self.stage.min_flow, self.stage.max_flow)
+
+
+class LQRPolicy(BaselinePolicy):
+    """The study's LQR-corrected programme, acting through the env's 0.04 s cycle."""
+
+    name = "lqr"
+    memory_size = 3  # cycles since the start, cycles since ignition (-1 before), lit flag
+
+    def __init__(
+        self,
+        stage: StageParameters | None = None,
+        alignment: str = "ignition",
+        ignition_correction: str = "phase",
+    ) -> None:
+        super().__init__(stage)
+        self.law = LetovLQR(self.stage, grid=True, alignment=alignment,
+                            ignition_correction=ignition_correction)
+
+    def initial_memory(self, n: int) -> np.ndarray:
+        mem = np.zeros((n, self.memory_size))
+        mem[:, 1] = -1.0
+        return mem
+
+    def act(self, m: Measurements, memory: np.ndarray) -> np.ndarray:
+        dt = self.stage.dt
+        lit_before = memory[:, 2] > 0
+        ignite = ~lit_before & (m.altitude <= self.law.trigger(m.altitude, m.speed))
+        lit = lit_before | ignite
+        memory[ignite, 1] = 0.0
+        if self.law.alignment == "ignition":
+            tau = memory[:, 1] * dt
+        else:
+            tau = memory[:, 0] * dt - self.law.ignition_time
+        flow = np.where(
+            lit_before, self.law.flow(m.altitude, m.speed, m.fuel_used, tau), self.law.flow_ref
+        )
+        memory[:, 0] += 1.0
+        memory[lit, 1] += 1.0
+        memory[:, 2] = lit
+        return flow_to_action(flow, lit, self.stage)

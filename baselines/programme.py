@@ -1,0 +1,258 @@
+"""The study's bang-bang programme: design by shooting, flights with an altitude trigger, the bound.
+
+Everything here flies through :func:`softland_env.physics.advance` (and its altitude-triggered
+variant), so the design values, the reproduction of the study and the fuel bound share the physics
+of the env.
+
+- :func:`fly_programme`: free fall, ignition the instant the altitude crosses a trigger (located
+  inside the cycle, as the study's altitude trigger), constant flow until touchdown or zero speed.
+- :func:`shoot_trigger`: the trigger altitude for which that flight touches down at zero speed
+  (bisection on a signed miss: + landing speed, - altitude where the stage stopped).
+- :func:`design_programme`: the nominal design (the study's ``h_on``, ``V_on``), both with the
+  study's in-cycle trigger and on the env's 0.04 s grid.
+- :func:`fuel_bound`: per scenario, the minimum fuel of a zero-speed landing with the drawn
+  parameters known: full flow, ignition timed exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from softland_env.config import SCENARIO_KEYS, StageParameters
+from softland_env.physics import EV_LEVEL, EV_STOP, advance, advance_triggered, njit
+
+_MAX_CYCLES = 5000
+
+
+@njit
+def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
+    """Fly the programme; returns ``(landing_speed, fuel_used, touchdown_time, stop_altitude,
+    ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground)."""
+    h, v, m, flow = h0, v0, m0, 0.0
+    t = 0.0
+    t_ign = -1.0
+    stop_altitude = -1.0
+    for _ in range(_MAX_CYCLES):
+        t_before = t
+        h, v, m, flow, elapsed, events, t_lit = advance_triggered(
+            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger if t_ign < 0 else 0.0,
+            flow_on,
+        )
+        t += elapsed
+        if t_lit >= 0.0 and t_ign < 0:
+            t_ign = t_before + t_lit
+        if (events & EV_STOP) != 0 and stop_altitude < 0:
+            stop_altitude = h if (events & EV_LEVEL) == 0 else 0.0
+        if (events & EV_LEVEL) != 0:
+            return v, m0 - m, t, stop_altitude, t_ign
+    return -1.0, m0 - m, t, stop_altitude, t_ign
+
+
+@njit
+def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
+    """Signed miss of the programme: + landing speed [m/s], or - altitude [m] where it stopped."""
+    vk, _fuel, _t, stop_altitude, _ti = fly_programme(
+        h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on
+    )
+    if stop_altitude > 0.0:
+        return -stop_altitude
+    return vk
+
+
+@njit
+def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi):
+    """Trigger altitude in [lo, hi] [m] giving a zero-speed touchdown (bisection to 1e-9 m).
+
+    The miss decreases as the trigger rises (earlier ignition), from a hard landing at ``lo`` to a
+    stop above ground at ``hi``.
+    """
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-9:
+            break
+    return 0.5 * (lo + hi)
+
+
+@njit
+def _bound_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow, out_trigger, out_fuel):
+    for i in range(v0.shape[0]):
+        trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
+                             1.0, h0 - 1e-6)
+        out_trigger[i] = trig
+        _vk, fuel, _t, _s, _ti = fly_programme(
+            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow
+        )
+        out_fuel[i] = fuel
+
+
+def scenario_arrays(stage: StageParameters, scenarios: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-scenario physical values from an (N, 5) array of deviations in SCENARIO_KEYS order."""
+    s = np.asarray(scenarios, dtype=np.float64).reshape(-1, len(SCENARIO_KEYS))
+    col = {k: s[:, i] for i, k in enumerate(SCENARIO_KEYS)}
+    return {
+        "initial_mass": stage.initial_mass * (1.0 + col["mass"]),
+        "initial_speed": stage.initial_speed * (1.0 + col["speed"]),
+        "exhaust_velocity": stage.exhaust_velocity * (1.0 + col["beta"]),
+        "drag_area": stage.drag_area * (1.0 + col["cx"]) * (1.0 + col["density"]),
+    }
+
+
+def fuel_bound(stage: StageParameters, scenarios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Perfect-knowledge fuel floor [kg] per scenario, and the exact full-flow ignition altitude [m].
+
+    Not a policy the env can run: the ignition is timed inside the cycle with the drawn parameters
+    known. Bang-bang at full flow is fuel-optimal (the study's Pontryagin argument), so no policy
+    that touches down at zero speed uses less fuel on the same scenario.
+    """
+    p = scenario_arrays(stage, scenarios)
+    n = p["initial_speed"].shape[0]
+    trig = np.empty(n)
+    fuel = np.empty(n)
+    _bound_batch(
+        stage.initial_altitude, p["initial_speed"], p["initial_mass"], p["exhaust_velocity"],
+        p["drag_area"], stage.gravity, stage.dry_mass, stage.dt, stage.max_flow, trig, fuel,
+    )
+    return fuel, trig
+
+
+@dataclass(frozen=True)
+class DesignProgramme:
+    """The nominal design of the study's programme, found by shooting (SI units).
+
+    ``ignition_altitude``/``ignition_speed``/``ignition_time``: exact (in-cycle) ignition of the
+    design flow ``flow`` for a zero-speed nominal touchdown. ``grid_*``: the same programme on the
+    env's cycle grid: ignition at the cycle boundary ``grid_ignition_cycle`` nearest the exact one,
+    triggered when the measured altitude falls to ``grid_trigger_altitude``, with the flow
+    ``grid_flow`` re-shot so that the nominal touchdown is again at zero speed.
+    """
+
+    flow: float
+    ignition_altitude: float
+    ignition_speed: float
+    ignition_time: float
+    burn_time: float
+    fuel_used: float
+    grid_ignition_cycle: int
+    grid_trigger_altitude: float
+    grid_flow: float
+    grid_landing_speed: float
+    grid_fuel_used: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _nominal_freefall(stage: StageParameters, cycles: int) -> list[tuple[float, float, float]]:
+    h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
+    out = [(h, v, m)]
+    for _ in range(cycles):
+        h, v, m, _f, _e, _ev = advance(
+            h, v, m, 0.0, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
+            stage.dry_mass, 0.0, 1,
+        )
+        out.append((h, v, m))
+    return out
+
+
+def _grid_landing(stage: StageParameters, start: tuple[float, float, float], flow: float):
+    h, v, m = start
+    m_start = m
+    for _ in range(_MAX_CYCLES):
+        h, v, m, f, _e, ev = advance(
+            h, v, m, flow, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
+            stage.dry_mass, 0.0, 1,
+        )
+        if ev & EV_STOP and not ev & EV_LEVEL:
+            return -h, m_start - m  # stopped above the ground
+        if ev & EV_LEVEL:
+            return v, m_start - m
+    raise RuntimeError("grid programme did not land")
+
+
+@lru_cache(maxsize=16)
+def design_programme(stage: StageParameters = StageParameters(), flow: float | None = None) -> DesignProgramme:
+    """Shoot the nominal programme (cached per stage and flow)."""
+    flow = stage.design_flow if flow is None else float(flow)
+    g, dry, dt = stage.gravity, stage.dry_mass, stage.dt
+    args = (stage.initial_altitude, stage.initial_speed, stage.initial_mass,
+            stage.exhaust_velocity, stage.drag_area, g, dry, dt)
+    trig = shoot_trigger(*args, flow, 1.0, stage.initial_altitude - 1e-6)
+    vk, fuel, t_td, _stop, t_ign = fly_programme(*args, trig, flow)
+    ff = _nominal_freefall(stage, int(t_ign / dt) + 2)
+    # speed at the exact ignition: free fall to the trigger
+    k = int(t_ign / dt)
+    h, v, m = ff[k]
+    _h, v_ign, _m, _f, _e, _ev = advance(h, v, m, 0.0, dt, stage.exhaust_velocity, stage.drag_area,
+                                         g, dry, trig, 1)
+    # On the grid: ignite at the boundary nearest the exact ignition time, re-shoot the flow.
+    k_grid = int(round(t_ign / dt))
+    lo, hi = stage.min_flow, stage.max_flow
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        miss, _ = _grid_landing(stage, ff[k_grid], mid)
+        if miss > 0:
+            lo = mid
+        else:
+            hi = mid
+    grid_flow = 0.5 * (lo + hi)
+    grid_vk, grid_fuel = _grid_landing(stage, ff[k_grid], grid_flow)
+    grid_trigger = 0.5 * (ff[k_grid - 1][0] + ff[k_grid][0])
+    return DesignProgramme(
+        flow=flow,
+        ignition_altitude=float(trig),
+        ignition_speed=float(v_ign),
+        ignition_time=float(t_ign),
+        burn_time=float(t_td - t_ign),
+        fuel_used=float(fuel),
+        grid_ignition_cycle=k_grid,
+        grid_trigger_altitude=float(grid_trigger),
+        grid_flow=float(grid_flow),
+        grid_landing_speed=float(abs(grid_vk)),
+        grid_fuel_used=float(grid_fuel),
+    )
+
+
+def design_trajectory(stage: StageParameters, programme: DesignProgramme, grid: bool, dt: float | None = None):
+    """The design trajectory after ignition: arrays ``tau`` [s since ignition], ``h*``, ``V*``, ``m*``.
+
+    ``grid=True``: the env-grid programme sampled at the cycle boundaries; else the exact programme
+    sampled every ``dt`` (default: a tenth of a cycle).
+    """
+    if grid:
+        h, v, m = _nominal_freefall(stage, programme.grid_ignition_cycle)[-1]
+        flow, step = programme.grid_flow, stage.dt
+    else:
+        step = stage.dt / 10 if dt is None else dt
+        k = int(programme.ignition_time / stage.dt)
+        h, v, m = _nominal_freefall(stage, k)[-1]
+        h, v, m, _f, _e, _ev = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
+                                       stage.drag_area, stage.gravity, stage.dry_mass,
+                                       programme.ignition_altitude, 1)
+        flow = programme.flow
+    taus, hs, vs, ms = [0.0], [h], [v], [m]
+    t = 0.0
+    for _ in range(100000):
+        h, v, m, f, e, ev = advance(h, v, m, flow, step, stage.exhaust_velocity, stage.drag_area,
+                                    stage.gravity, stage.dry_mass, 0.0, 1)
+        t += e
+        taus.append(t)
+        hs.append(h)
+        vs.append(v)
+        ms.append(m)
+        if ev & EV_LEVEL or f == 0.0:
+            break
+    return np.array(taus), np.array(hs), np.array(vs), np.array(ms)
+
+
+def freefall_phase_curve(stage: StageParameters, cycles: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """The design free-fall speed as a function of altitude: arrays (h ascending, V*(h))."""
+    ff = np.array(_nominal_freefall(stage, cycles))
+    ff = ff[ff[:, 0] > 0]
+    return ff[::-1, 0].copy(), ff[::-1, 1].copy()
