@@ -37,7 +37,7 @@ def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, f
     stop_altitude = -1.0
     for _ in range(_MAX_CYCLES):
         t_before = t
-        h, v, m, flow, elapsed, events, t_lit = advance_triggered(
+        h, v, m, flow, elapsed, events, stop, t_lit = advance_triggered(
             h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger if t_ign < 0 else 0.0,
             flow_on,
         )
@@ -45,7 +45,7 @@ def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, f
         if t_lit >= 0.0 and t_ign < 0:
             t_ign = t_before + t_lit
         if (events & EV_STOP) != 0 and stop_altitude < 0:
-            stop_altitude = h if (events & EV_LEVEL) == 0 else 0.0
+            stop_altitude = stop
         if (events & EV_LEVEL) != 0:
             return v, m0 - m, t, stop_altitude, t_ign
     return -1.0, m0 - m, t, stop_altitude, t_ign
@@ -153,7 +153,7 @@ def _nominal_freefall(stage: StageParameters, cycles: int) -> list[tuple[float, 
     h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
     out = [(h, v, m)]
     for _ in range(cycles):
-        h, v, m, _f, _e, _ev = advance(
+        h, v, m, _f, _e, _ev, _s = advance(
             h, v, m, 0.0, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
             stage.dry_mass, 0.0, 1,
         )
@@ -165,12 +165,12 @@ def _grid_landing(stage: StageParameters, start: tuple[float, float, float], flo
     h, v, m = start
     m_start = m
     for _ in range(_MAX_CYCLES):
-        h, v, m, f, _e, ev = advance(
+        h, v, m, f, _e, ev, _s = advance(
             h, v, m, flow, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
             stage.dry_mass, 0.0, 1,
         )
-        if ev & EV_STOP and not ev & EV_LEVEL:
-            return -h, m_start - m  # stopped above the ground
+        if ev & EV_STOP and _s > 0.0:
+            return -_s, m_start - m  # stopped above the ground
         if ev & EV_LEVEL:
             return v, m_start - m
     raise RuntimeError("grid programme did not land")
@@ -189,7 +189,7 @@ def design_programme(stage: StageParameters = StageParameters(), flow: float | N
     # speed at the exact ignition: free fall to the trigger
     k = int(t_ign / dt)
     h, v, m = ff[k]
-    _h, v_ign, _m, _f, _e, _ev = advance(h, v, m, 0.0, dt, stage.exhaust_velocity, stage.drag_area,
+    _h, v_ign, _m, _f, _e, _ev, _s = advance(h, v, m, 0.0, dt, stage.exhaust_velocity, stage.drag_area,
                                          g, dry, trig, 1)
     # On the grid: ignite at the boundary nearest the exact ignition time, re-shoot the flow.
     k_grid = int(round(t_ign / dt))
@@ -232,14 +232,14 @@ def design_trajectory(stage: StageParameters, programme: DesignProgramme, grid: 
         step = stage.dt / 10 if dt is None else dt
         k = int(programme.ignition_time / stage.dt)
         h, v, m = _nominal_freefall(stage, k)[-1]
-        h, v, m, _f, _e, _ev = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
+        h, v, m, _f, _e, _ev, _s = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
                                        stage.drag_area, stage.gravity, stage.dry_mass,
                                        programme.ignition_altitude, 1)
         flow = programme.flow
     taus, hs, vs, ms = [0.0], [h], [v], [m]
     t = 0.0
     for _ in range(100000):
-        h, v, m, f, e, ev = advance(h, v, m, flow, step, stage.exhaust_velocity, stage.drag_area,
+        h, v, m, f, e, ev, _s = advance(h, v, m, flow, step, stage.exhaust_velocity, stage.drag_area,
                                     stage.gravity, stage.dry_mass, 0.0, 1)
         t += e
         taus.append(t)
@@ -256,3 +256,56 @@ def freefall_phase_curve(stage: StageParameters, cycles: int = 400) -> tuple[np.
     ff = np.array(_nominal_freefall(stage, cycles))
     ff = ff[ff[:, 0] > 0]
     return ff[::-1, 0].copy(), ff[::-1, 1].copy()
+
+
+@njit
+def _programme_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
+                     out_vk, out_fuel, out_t, out_stop, out_ign):
+    for i in range(v0.shape[0]):
+        vk, fuel, t, stop, t_ign = fly_programme(
+            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trigger, flow_on
+        )
+        out_vk[i] = vk
+        out_fuel[i] = fuel
+        out_t[i] = t
+        out_stop[i] = stop
+        out_ign[i] = t_ign
+
+
+def fly_programme_batch(stage: StageParameters, scenarios: np.ndarray, trigger: float, flow: float):
+    """The open-loop programme with the study's in-cycle altitude trigger, on every scenario.
+
+    Returns per-scenario arrays: landing speed [m/s], fuel used [kg], touchdown time [s], altitude
+    where the engine stopped above ground [m] (NaN if it did not) and ignition time [s].
+    """
+    p = scenario_arrays(stage, scenarios)
+    n = p["initial_speed"].shape[0]
+    outs = [np.empty(n) for _ in range(5)]
+    _programme_batch(
+        stage.initial_altitude, p["initial_speed"], p["initial_mass"], p["exhaust_velocity"],
+        p["drag_area"], stage.gravity, stage.dry_mass, stage.dt, float(trigger), float(flow), *outs,
+    )
+    vk, fuel, t, stop, t_ign = outs
+    return {"landing_speed": vk, "fuel_used": fuel, "touchdown_time": t,
+            "stop_altitude": np.where(stop > 0, stop, np.nan), "ignition_time": t_ign}
+
+
+@njit
+def advance_triggered_batch(h, v, m, flow, active, dt, beta, drag_area, gravity, dry_mass,
+                            trigger, flow_on, out_elapsed, out_events, out_stop, out_t_lit):
+    """:func:`advance_triggered` over the ``active`` rows, state arrays updated in place."""
+    for i in range(h.shape[0]):
+        if not active[i]:
+            continue
+        hh, vv, mm, ff, el, ev, st, tl = advance_triggered(
+            h[i], v[i], m[i], flow[i], dt, beta[i], drag_area[i], gravity, dry_mass, trigger[i],
+            flow_on[i],
+        )
+        h[i] = hh
+        v[i] = vv
+        m[i] = mm
+        flow[i] = ff
+        out_elapsed[i] = el
+        out_events[i] = ev
+        out_stop[i] = st
+        out_t_lit[i] = tl

@@ -154,12 +154,14 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
     function returns at once, with ``h == level`` exactly, so the caller can act (touchdown ends the
     episode; a trigger level ignites the engine and continues with the time left).
 
-    Returns ``(h, v, m, flow, elapsed, events)``: the new state, the flow after the cycle (0 if the
-    engine shut down), the time actually advanced [s] (``dt`` unless the altitude event stopped it)
-    and the bitwise OR of the ``EV_*`` events that happened.
+    Returns ``(h, v, m, flow, elapsed, events, stop_altitude)``: the new state, the flow after the
+    cycle (0 if the engine shut down), the time actually advanced [s] (``dt`` unless the altitude
+    event stopped it), the bitwise OR of the ``EV_*`` events that happened, and the altitude [m] at
+    the instant the speed reached 0 with the engine on (-1 if it did not).
     """
     events = 0
     elapsed = 0.0
+    stop_altitude = -1.0
     sub = dt / substeps
     for _ in range(substeps):
         t_left = sub
@@ -167,6 +169,7 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
             if flow > 0.0 and v <= 0.0:  # engine lit while not descending: shuts down at once
                 flow = 0.0
                 events |= EV_STOP
+                stop_altitude = h
                 continue
             if flow > 0.0 and m <= dry_mass:
                 flow = 0.0
@@ -203,13 +206,14 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
             t_left -= tau
             events |= kind
             if kind == EV_LEVEL:
-                return level, v, m, flow, elapsed, events
+                return level, v, m, flow, elapsed, events, stop_altitude
             flow = 0.0
             if kind == EV_STOP:
                 v = 0.0
+                stop_altitude = h
             else:
                 m = dry_mass
-    return h, v, m, flow, elapsed, events
+    return h, v, m, flow, elapsed, events, stop_altitude
 
 
 def simulate_trajectory(h, v, m, flow, duration, beta, drag_area, gravity, dry_mass, dt=0.04):
@@ -221,7 +225,7 @@ def simulate_trajectory(h, v, m, flow, duration, beta, drag_area, gravity, dry_m
     t = 0.0
     out = [(t, h, v, m, flow)]
     while t < duration - 1e-12:
-        h, v, m, flow, elapsed, events = advance(
+        h, v, m, flow, elapsed, events, _stop = advance(
             h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
         )
         t += elapsed
@@ -260,21 +264,23 @@ def advance_triggered(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, tri
     if flow > 0.0 or trigger <= 0.0 or h <= trigger:
         if flow <= 0.0 and trigger > 0.0 and h <= trigger:  # already below: light now
             flow = flow_on
-            h, v, m, flow, elapsed, events = advance(
+            h, v, m, flow, elapsed, events, stop = advance(
                 h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
             )
-            return h, v, m, flow, elapsed, events, 0.0
-        h, v, m, flow, elapsed, events = advance(
+            return h, v, m, flow, elapsed, events, stop, 0.0
+        h, v, m, flow, elapsed, events, stop = advance(
             h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
         )
-        return h, v, m, flow, elapsed, events, -1.0
-    h, v, m, _, t1, ev1 = advance(h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, trigger, 1)
+        return h, v, m, flow, elapsed, events, stop, -1.0
+    h, v, m, _, t1, ev1, _s = advance(
+        h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, trigger, 1
+    )
     if (ev1 & EV_LEVEL) == 0:
-        return h, v, m, 0.0, t1, ev1, -1.0
+        return h, v, m, 0.0, t1, ev1, -1.0, -1.0
     rest = dt - t1
     if rest <= 0.0:
-        return h, v, m, flow_on, t1, 0, t1
-    h, v, m, flow, t2, ev2 = advance(
+        return h, v, m, flow_on, t1, 0, -1.0, t1
+    h, v, m, flow, t2, ev2, stop = advance(
         h, v, m, flow_on, rest, beta, drag_area, gravity, dry_mass, 0.0, 1
     )
-    return h, v, m, flow, t1 + t2, ev2, t1
+    return h, v, m, flow, t1 + t2, ev2, stop, t1

@@ -91,7 +91,7 @@ def env_step(state, scenario, cfg, action):
         flow = 0.0
     mass_before = state[S_MASS]
     flow_lit = flow
-    h, v, m, flow, elapsed, events = advance(
+    h, v, m, flow, elapsed, events, stop_altitude = advance(
         state[S_ALTITUDE],
         state[S_SPEED],
         mass_before,
@@ -106,7 +106,7 @@ def env_step(state, scenario, cfg, action):
     )
     fuel = mass_before - m
     if (events & EV_STOP) != 0 and state[S_STOP_ALTITUDE] < 0.0:
-        state[S_STOP_ALTITUDE] = h if (events & EV_LEVEL) == 0 else 0.0
+        state[S_STOP_ALTITUDE] = stop_altitude
     if flow_lit > 0.0:  # the flow is constant while lit, so the burn lasted fuel / flow
         state[S_BURN_TIME] += fuel / flow_lit
     state[S_ALTITUDE] = h

@@ -1,0 +1,187 @@
+"""The ``softland`` command line: evaluate, reproduce, leaderboard, train.
+
+User errors (unknown policy, bad file, bad argument) print one line on stderr and exit with code 2,
+without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+
+class UserError(Exception):
+    """A mistake in the command's input: reported without a traceback."""
+
+
+def _json_default(x: Any) -> Any:
+    if hasattr(x, "item"):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def _clean(obj: Any) -> Any:
+    """NaN as null, so the output is strict JSON."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _command_line(argv: list[str]) -> str:
+    return "softland " + " ".join(shlex.quote(a) for a in argv)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from baselines.programme import fuel_bound
+    from baselines.registry import make_policy
+    from softland_env.config import StageParameters
+    from softland_env.harness import evaluate, load_scenario_file, make_scenarios
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.scenario_file:
+        scenarios = load_scenario_file(args.scenario_file)
+    else:
+        scenarios = make_scenarios(
+            args.episodes, split=args.split, seed=args.seed, dispersion_scale=args.dispersion_scale
+        )
+    policy = make_policy(args.policy)
+    bound, _ = fuel_bound(StageParameters(), scenarios)
+    result = evaluate(policy, scenarios, fuel_bound=bound, progress=not args.json and not args.no_progress)
+    result.meta.update({"policy": args.policy, "split": args.split, "seed": args.seed,
+                        "dispersion_scale": args.dispersion_scale,
+                        "scenario_file": args.scenario_file})
+    if args.output:
+        result.save(args.output, name=Path(args.policy).stem if args.policy.endswith(".zip") else args.policy)
+    s = result.summary
+    if args.json:
+        print(json.dumps(_clean(s), default=_json_default))
+    else:
+        print(f"policy {args.policy}: {s['episodes']} episodes")
+        print(f"  landing speed: mean {s['mean']:.3f} m/s (95 % CI {s['mean_ci95'][0]:.3f}-"
+              f"{s['mean_ci95'][1]:.3f}), std {s['std']:.3f}, skewness {s['skewness']:.3f}, "
+              f"excess kurtosis {s['excess_kurtosis']:.3f}, 99th pct {s['p99']:.3f}")
+        for key, thr in (("p_soft_2", 2), ("p_soft_6", 6)):
+            lo, hi = s[key + "_ci95"]
+            print(f"  P(Vk <= {thr} m/s): {100 * s[key]:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f})")
+        print(f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg, "
+              f"{s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace, argv: list[str]) -> int:
+    from baselines.reproduction import format_report, format_table, reproduce, write_figures
+    from softland_env.config import StageParameters
+    from softland_env.harness import atomic_write
+
+    stage = StageParameters()
+    rep = reproduce(episodes=args.episodes, seed=args.seed, stage=stage)
+    if args.json:
+        print(json.dumps(_clean(rep.in_cycle), default=_json_default))
+    else:
+        print(format_table(rep))
+    if not args.no_report:
+        report = Path(args.report)
+        figures = Path(args.figures_dir)
+        write_figures(rep, stage, figures)
+        try:
+            rel = str(figures.resolve().relative_to(report.resolve().parent))
+        except ValueError:
+            rel = str(figures.resolve())
+        text = format_report(rep, _command_line(argv), rel)
+        atomic_write(report, lambda f: f.write(text))
+        if not args.json:
+            print(f"\nwrote {report} and figures in {figures}/")
+    return 0
+
+
+def cmd_leaderboard(args: argparse.Namespace, argv: list[str]) -> int:
+    from softland_env.leaderboard import run_leaderboard, terminal_table, write_outputs
+
+    for path in args.policy or []:
+        if not Path(path).exists():
+            raise UserError(f"--policy {path!r}: no such file")
+    scales = tuple(args.scales)
+    entries = run_leaderboard(episodes=args.episodes, scales=scales, extra_paths=args.policy,
+                              include_agents=not args.no_agents, progress=not args.no_progress)
+    paths = write_outputs(entries, scales, args.output_dir, args.episodes, _command_line(argv))
+    print(terminal_table(entries, scales))
+    print("\nwrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="softland", description="SoftLanding-v0: rocket soft-landing benchmark"
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    ev = sub.add_parser("evaluate", help="score one policy on a fixed scenario set")
+    ev.add_argument("--policy", required=True,
+                    help="open-loop, lqr, guidance, ppo, sac, or the path of a saved SB3 model")
+    ev.add_argument("--episodes", type=int, default=1000)
+    ev.add_argument("--seed", type=int, default=None, help="scenario seed (default: the split's)")
+    ev.add_argument("--split", choices=("test", "validation"), default="test")
+    ev.add_argument("--dispersion-scale", type=float, default=1.0)
+    ev.add_argument("--scenario-file", help="JSON list of scenarios in the env's format")
+    ev.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    ev.add_argument("--output", help="folder for the per-episode CSV and the summary JSON")
+    ev.add_argument("--no-progress", action="store_true")
+
+    rp = sub.add_parser("reproduce", help="the study's cases 1-3, table, figures and report")
+    rp.add_argument("--episodes", type=int, default=1000)
+    rp.add_argument("--seed", type=int, default=None)
+    rp.add_argument("--json", action="store_true")
+    rp.add_argument("--report", default="docs/reproduction.md")
+    rp.add_argument("--figures-dir", default="docs/figures")
+    rp.add_argument("--no-report", action="store_true", help="print only; write no files")
+
+    lb = sub.add_parser("leaderboard", help="every policy on the test set at x1, x2, x3 dispersion")
+    lb.add_argument("--episodes", type=int, default=1000)
+    lb.add_argument("--scales", type=float, nargs="+", default=[1.0, 2.0, 3.0])
+    lb.add_argument("--policy", action="append", help="also rank this saved SB3 model (.zip)")
+    lb.add_argument("--output-dir", default="results")
+    lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
+    lb.add_argument("--no-progress", action="store_true")
+
+    sub.add_parser("train", help="train an SB3 agent (see softland train --help)", add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "train":
+        try:
+            from agents.train import main as train_main
+        except ImportError as exc:
+            print(f"softland train: needs the training extras ({exc}): pip install 'softland[train]'",
+                  file=sys.stderr)
+            return 2
+        return int(train_main(argv[1:]) or 0)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "evaluate":
+            return cmd_evaluate(args)
+        if args.command == "reproduce":
+            return cmd_reproduce(args, argv)
+        if args.command == "leaderboard":
+            return cmd_leaderboard(args, argv)
+    except (UserError, ValueError, FileNotFoundError) as exc:
+        print(f"softland {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    parser.error(f"unknown command {args.command!r}")
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

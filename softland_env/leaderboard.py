@@ -1,0 +1,200 @@
+"""The leaderboard: every registered policy on one test set, at 1x, 2x and 3x the study's dispersion.
+
+Ranking rule (at the study's dispersion, 1x): higher P(Vk <= 6 m/s) first, then higher
+P(Vk <= 2 m/s), then lower mean fuel relative to the perfect-knowledge bound. The row
+"lqr (no mass scatter)" is the study's case 3: the LQR flown on the same scenarios with the mass
+deviation removed, so it is an easier problem, listed for reference and marked as such.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softland_env.config import StageParameters
+from softland_env.harness import DEFAULT_EPISODES, atomic_write, evaluate, make_scenarios
+
+DEFAULT_SCALES = (1.0, 2.0, 3.0)
+COLUMNS = ("p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio")
+
+
+@dataclass
+class Entry:
+    name: str
+    kind: str  # "baseline", "agent", "reference", "model"
+    policy: Any
+    scenario_transform: Any = None
+    note: str = ""
+    results: dict[float, dict[str, Any]] = field(default_factory=dict)
+    landing_speeds: dict[float, np.ndarray] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def default_entries(extra_paths: list[str] | None = None, include_agents: bool = True) -> list[Entry]:
+    from baselines.guidance import GuidancePolicy
+    from baselines.lqr import LQRPolicy
+    from baselines.open_loop import OpenLoopPolicy
+    from baselines.reproduction import without_mass_scatter
+
+    entries = [
+        Entry("open-loop", "baseline", OpenLoopPolicy(), note="study case 1"),
+        Entry("lqr", "baseline", LQRPolicy(), note="study case 2"),
+        Entry("lqr (no mass scatter)", "reference", LQRPolicy(), without_mass_scatter,
+              note="study case 3: easier scenarios, not ranked"),
+        Entry("guidance", "baseline", GuidancePolicy(), note="ours"),
+    ]
+    if include_agents:
+        try:
+            import agents
+
+            for name in agents.available():
+                entries.append(Entry(name, "agent", agents.load(name), note="pretrained"))
+        except ImportError:
+            pass
+    for path in extra_paths or []:
+        from baselines.registry import make_policy
+
+        entries.append(Entry(Path(path).name, "model", make_policy(path), note=str(path)))
+    return entries
+
+
+def rank_key(entry: Entry) -> tuple:
+    s = entry.results[min(entry.results)]
+    return (entry.kind == "reference", -s["p_soft_6"], -s["p_soft_2"], s["fuel_bound_ratio"])
+
+
+def run_leaderboard(
+    episodes: int = DEFAULT_EPISODES,
+    scales: tuple[float, ...] = DEFAULT_SCALES,
+    extra_paths: list[str] | None = None,
+    include_agents: bool = True,
+    entries: list[Entry] | None = None,
+    progress: bool = True,
+) -> list[Entry]:
+    """Evaluate every entry on the test set at each dispersion scale; returns them ranked."""
+    from baselines.programme import fuel_bound
+
+    stage = StageParameters()
+    entries = entries if entries is not None else default_entries(extra_paths, include_agents)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(entries) * len(scales), desc="leaderboard", unit="eval")
+    for scale in scales:
+        scenarios = make_scenarios(episodes, split="test", dispersion_scale=scale)
+        bound, _ = fuel_bound(stage, scenarios)
+        for entry in entries:
+            sc = scenarios if entry.scenario_transform is None else entry.scenario_transform(scenarios)
+            b = bound if entry.scenario_transform is None else fuel_bound(stage, sc)[0]
+            t0 = time.perf_counter()
+            result = evaluate(entry.policy, sc, fuel_bound=b)
+            entry.seconds += time.perf_counter() - t0
+            entry.results[scale] = result.summary
+            entry.landing_speeds[scale] = result.records["landing_speed"]
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    return sorted(entries, key=rank_key)
+
+
+def _fmt(key: str, value: float) -> str:
+    if key.startswith("p_soft"):
+        return f"{100 * value:.1f}"
+    if key == "fuel_bound_ratio":
+        return f"{value:.4f}"
+    if key == "fuel_mean":
+        return f"{value:.0f}"
+    return f"{value:.2f}"
+
+
+HEADERS = {
+    "p_soft_2": "P(Vk<=2) %",
+    "p_soft_6": "P(Vk<=6) %",
+    "mean": "mean Vk",
+    "std": "std Vk",
+    "p99": "Vk 99%",
+    "fuel_mean": "fuel kg",
+    "fuel_bound_ratio": "fuel/bound",
+}
+
+
+def markdown_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
+    lines = []
+    for scale in scales:
+        lines.append(f"\n**Dispersion x{scale:g}** (landing speeds in m/s)\n")
+        lines.append("| rank | policy | " + " | ".join(HEADERS[c] for c in COLUMNS) + " | note |")
+        lines.append("|" + "---|" * (len(COLUMNS) + 3))
+        rank = 0
+        for e in entries:
+            s = e.results[scale]
+            rank_str = "-" if e.kind == "reference" else str(rank := rank + 1)
+            cells = " | ".join(_fmt(c, s[c]) for c in COLUMNS)
+            lines.append(f"| {rank_str} | {e.name} | {cells} | {e.note} |")
+    return "\n".join(lines)
+
+
+def write_outputs(
+    entries: list[Entry], scales: tuple[float, ...], output_dir: str | Path, episodes: int,
+    command: str,
+) -> dict[str, Path]:
+    from softland_env import plots
+
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    md = (
+        f"# Leaderboard\n\nGenerated by `{command}`: {episodes} test scenarios per dispersion "
+        "level, every policy through the env's 0.04 s cycle.\n\nRanking: P(Vk <= 6 m/s), then "
+        "P(Vk <= 2 m/s), then mean fuel / perfect-knowledge bound, at x1.\n"
+        + markdown_table(entries, scales) + "\n"
+    )
+    paths = {"md": out / "leaderboard.md", "csv": out / "leaderboard.csv",
+             "json": out / "leaderboard.json"}
+    atomic_write(paths["md"], lambda f: f.write(md))
+
+    def write_csv(f):
+        w = csv.writer(f)
+        w.writerow(["policy", "kind", "dispersion_scale", *COLUMNS, "note"])
+        for e in entries:
+            for scale in scales:
+                s = e.results[scale]
+                w.writerow([e.name, e.kind, scale, *[repr(float(s[c])) for c in COLUMNS], e.note])
+
+    atomic_write(paths["csv"], write_csv)
+    atomic_write(
+        paths["json"],
+        lambda f: json.dump(
+            {e.name: {str(k): v for k, v in e.results.items()} for e in entries}, f, indent=2,
+            sort_keys=True,
+        ),
+    )
+    scale = scales[0]
+    paths["cdf"] = plots.plot_cdfs(
+        {e.name: e.landing_speeds[scale] for e in entries}, out / "leaderboard_cdf.png",
+        f"Landing-speed CDF, test set, dispersion x{scale:g}", log_x=True,
+    )
+    paths["fuel"] = plots.plot_fuel_vs_soft(
+        [(f"{e.name} x{sc:g}", e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
+         for e in entries if e.kind != "reference" for sc in scales],
+        out / "fuel_vs_soft.png", "Fuel versus soft landing (test set)",
+    )
+    return paths
+
+
+def terminal_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
+    rows = []
+    header = f"{'policy':24s} {'x':>3s} " + " ".join(f"{HEADERS[c]:>11s}" for c in COLUMNS)
+    rows.append(header)
+    rows.append("-" * len(header))
+    for e in entries:
+        for scale in scales:
+            s = e.results[scale]
+            rows.append(f"{e.name:24s} {scale:>3g} " + " ".join(f"{_fmt(c, s[c]):>11s}" for c in COLUMNS))
+    return "\n".join(rows)

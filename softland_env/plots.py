@@ -1,0 +1,125 @@
+"""Figures of the study and of the leaderboard (matplotlib, saved as PNG, headless)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise RuntimeError("plots need matplotlib: pip install 'softland[plots]'") from exc
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    tmp.replace(path)  # atomic: a crash leaves the previous figure
+    _plt().close(fig)
+    return path
+
+
+def density_polygon(values: np.ndarray, bins: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """The study's frequency polygon: interval midpoints and densities over ``bins`` intervals."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    counts, edges = np.histogram(v, bins=bins)
+    width = edges[1] - edges[0]
+    return 0.5 * (edges[:-1] + edges[1:]), counts / (v.size * width)
+
+
+def empirical_cdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    v = np.sort(np.asarray(values, dtype=np.float64)[np.isfinite(values)])
+    return v, np.arange(1, v.size + 1) / v.size
+
+
+def plot_densities(samples: Mapping[str, np.ndarray], path: str | Path, title: str) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for label, v in samples.items():
+        x, d = density_polygon(v)
+        ax.plot(x, d, marker="o", ms=3, label=label)
+    ax.set_xlabel("landing speed Vk [m/s]")
+    ax.set_ylabel("density [1/(m/s)]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_cdfs(
+    samples: Mapping[str, np.ndarray], path: str | Path, title: str, log_x: bool = False
+) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for label, v in samples.items():
+        x, f = empirical_cdf(v)
+        if log_x:
+            x = np.maximum(x, 1e-3)
+        ax.step(x, f, where="post", label=label)
+    for thr in (2.0, 6.0):
+        ax.axvline(thr, color="grey", ls=":", lw=1)
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel("landing speed Vk [m/s]")
+    ax.set_ylabel("P(landing speed <= Vk)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_phase(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for label, (h, v) in curves.items():
+        ax.plot(h, v, label=label)
+    ax.set_xlabel("altitude h [m]")
+    ax.set_ylabel("speed V [m/s]")
+    ax.invert_xaxis()
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_series(
+    t: np.ndarray, series: Mapping[str, np.ndarray], ylabel: str, path: str | Path, title: str
+) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for label, y in series.items():
+        ax.plot(t, y, label=label)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_fuel_vs_soft(
+    points: Sequence[tuple[str, float, float]], path: str | Path, title: str
+) -> Path:
+    """One point per policy: (label, fuel / bound, P(Vk <= 2 m/s))."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for label, ratio, p2 in points:
+        ax.scatter([ratio], [p2], s=40)
+        ax.annotate(label, (ratio, p2), textcoords="offset points", xytext=(5, 4), fontsize=8)
+    ax.axvline(1.0, color="grey", ls=":", lw=1)
+    ax.set_xlabel("mean fuel / perfect-knowledge bound")
+    ax.set_ylabel("P(Vk <= 2 m/s)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
