@@ -309,3 +309,47 @@ def advance_triggered_batch(h, v, m, flow, active, dt, beta, drag_area, gravity,
         out_events[i] = ev
         out_stop[i] = st
         out_t_lit[i] = tl
+
+
+#: The study's printed ignition point (h_on [m], V_on [m/s]).
+STUDY_IGNITION_POINT = (488.0558, 183.82)
+
+
+def _burn_from(stage: StageParameters, h: float, v: float, m: float, flow: float, drag_area: float):
+    """Constant-flow burn from a state: (landing speed [m/s], stop altitude [m] or -1)."""
+    for _ in range(_MAX_CYCLES):
+        h, v, m, f, _e, ev, stop = advance(h, v, m, flow, stage.dt, stage.exhaust_velocity,
+                                           drag_area, stage.gravity, stage.dry_mass, 0.0, 1)
+        if stop > 0.0:
+            return -1.0, stop
+        if ev & EV_LEVEL:
+            return v, -1.0
+    raise RuntimeError("burn did not land")
+
+
+def _freefall_speed_at(stage: StageParameters, level: float, drag_area: float) -> float:
+    h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
+    for _ in range(_MAX_CYCLES):
+        h, v, m, _f, _e, ev, _s = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
+                                          drag_area, stage.gravity, stage.dry_mass, level, 1)
+        if ev & EV_LEVEL:
+            return v
+    raise RuntimeError("free fall did not reach the level")
+
+
+def printed_point_check(stage: StageParameters = StageParameters()) -> dict[str, float]:
+    """How the study's printed ignition point fits the equations (see docs/reproduction.md)."""
+    h_on, v_on = STUDY_IGNITION_POINT
+    lo, hi = 1.0, 30.0  # S [m^2] whose free fall reaches h_on at exactly v_on
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        v = _freefall_speed_at(stage, h_on, 0.5 * stage.drag_coefficient * mid)
+        lo, hi = (mid, hi) if v > v_on else (lo, mid)
+    _vk, stop = _burn_from(stage, h_on, v_on, stage.initial_mass, stage.design_flow, stage.drag_area)
+    vk_nodrag, _s = _burn_from(stage, h_on, v_on, stage.initial_mass, stage.design_flow, 0.0)
+    return {
+        "freefall_speed_at_printed_h_on": _freefall_speed_at(stage, h_on, stage.drag_area),
+        "area_matching_printed_v_on": 0.5 * (lo + hi),
+        "stop_altitude_from_printed_point": stop,
+        "landing_speed_from_printed_point_without_drag": vk_nodrag,
+    }

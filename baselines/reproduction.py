@@ -27,6 +27,7 @@ from baselines.programme import (
     design_trajectory,
     fly_programme_batch,
     freefall_phase_curve,
+    printed_point_check,
     scenario_arrays,
 )
 from softland_env.config import SCENARIO_KEYS, StageParameters
@@ -135,6 +136,7 @@ class Reproduction:
     samples: dict[str, np.ndarray]  # landing speeds of the in-cycle cases
     strong_trace: dict[str, np.ndarray]
     design: dict[str, float]
+    printed_check: dict[str, float]
 
 
 def reproduce(
@@ -188,6 +190,7 @@ def reproduce(
         samples={k: r["landing_speed"] for k, r in (("case1", c1), ("case2", c2), ("case3", c3))},
         strong_trace=trace,
         design=prog.as_dict(),
+        printed_check=printed_point_check(stage),
     )
 
 
@@ -242,8 +245,22 @@ def format_table(rep: Reproduction) -> str:
     return "\n".join(lines)
 
 
+def _case1_verdict(rep: Reproduction) -> str:
+    ours, study = rep.in_cycle["case1"], STUDY_TABLE["case1"]
+    dm, ds = ours["mean"] - study["mean"], ours["std"] - study["std"]
+    met = abs(dm) < 1.0 and abs(ds) < 1.0
+    return (
+        f"Case 1 {'meets' if met else 'MISSES'} the target of 1 m/s on the mean and on sigma: "
+        f"mean {ours['mean']:.3f} vs 17.470 ({dm:+.3f}), sigma {ours['std']:.3f} vs 9.609 "
+        f"({ds:+.3f}). Skewness {ours['skewness']:.3f} vs 0.552 and excess kurtosis "
+        f"{ours['excess_kurtosis']:.3f} vs -0.524: our distribution has "
+        f"{'a longer' if ours['skewness'] > study['skewness'] else 'a shorter'} right tail."
+    )
+
+
 def format_report(rep: Reproduction, command: str, figures_rel: str) -> str:
     d = rep.design
+    c = rep.printed_check
     spread = rep.seeds_case1
     means = [s["mean"] for s in spread]
     stds = [s["std"] for s in spread]
@@ -268,10 +285,12 @@ from that run).
 ## The design programme and the mid-section area S
 
 S = 10.75 m^2 (a Falcon 9 first stage, 3.7 m across). With it, the free fall from (2000 m,
-160 m/s, 20 t) reaches the study's printed ignition height 488.06 m at 183.67 m/s, against the
-printed 183.82 m/s (the S that matches exactly is 10.71 m^2). But from the printed point
-(488.06 m, 183.82 m/s) a burn at 305 kg/s stops the stage 40.3 m above the ground (32.7 m/s at
-touchdown if drag is ignored in the burn): the printed ignition height is not consistent with a
+160 m/s, 20 t) reaches the study's printed ignition height 488.06 m at
+{c['freefall_speed_at_printed_h_on']:.2f} m/s, against the printed 183.82 m/s (the S that matches
+exactly is {c['area_matching_printed_v_on']:.2f} m^2). But from the printed point (488.06 m,
+183.82 m/s) a burn at 305 kg/s stops the stage {c['stop_altitude_from_printed_point']:.1f} m above
+the ground ({c['landing_speed_from_printed_point_without_drag']:.1f} m/s at touchdown if drag is
+ignored in the burn): the printed ignition height is not consistent with a
 zero-speed touchdown at 305 kg/s. Shooting on the switching point, as the study did, gives:
 
 | quantity | study | ours (shooting, in-cycle trigger) |
@@ -296,9 +315,7 @@ nominal run lands at {d['grid_landing_speed']:.3f} m/s.
 
 {format_table(rep)}
 
-Case 1 meets the target (within 1 m/s of the study's mean 17.47 and standard deviation 9.61).
-Our skewness is higher and our excess kurtosis near 0 where the study's is -0.52: our
-distribution has a longer right tail.
+{_case1_verdict(rep)}
 
 Spread of case 1 over five other scenario seeds (in-cycle trigger): mean
 {min(means):.2f} ... {max(means):.2f} m/s, sigma {min(stds):.2f} ... {max(stds):.2f} m/s.
