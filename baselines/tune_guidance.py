@@ -1,0 +1,39 @@
+"""Sweep the guidance's ignition margin on the VALIDATION set (never the test set).
+
+    python -m baselines.tune_guidance [--episodes 1000] [--margins 0.85 0.9 0.93 0.95 0.97]
+
+Prints, for each margin and dispersion scale (x1, x3), P(Vk <= 2 m/s), the mean landing speed
+and the mean fuel relative to the perfect-knowledge bound. The shipped default is the largest
+margin (least fuel) that keeps P(Vk <= 2) = 100 % at x3 on the validation set.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from baselines.guidance import GuidancePolicy
+from baselines.programme import fuel_bound
+from softland_env.config import StageParameters
+from softland_env.harness import evaluate, make_scenarios
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--margins", type=float, nargs="+",
+                        default=[0.85, 0.9, 0.93, 0.95, 0.97])
+    parser.add_argument("--scales", type=float, nargs="+", default=[1.0, 3.0])
+    args = parser.parse_args(argv)
+    print("| margin | dispersion | P(Vk<=2) | mean Vk [m/s] | max Vk [m/s] | fuel / bound |")
+    print("|---|---|---|---|---|---|")
+    for scale in args.scales:
+        scenarios = make_scenarios(args.episodes, split="validation", dispersion_scale=scale)
+        bound, _ = fuel_bound(StageParameters(), scenarios)
+        for margin in args.margins:
+            s = evaluate(GuidancePolicy(ignition_margin=margin), scenarios, fuel_bound=bound).summary
+            print(f"| {margin:g} | x{scale:g} | {100 * s['p_soft_2']:.1f} % | {s['mean']:.3f} | "
+                  f"{s['max']:.2f} | {s['fuel_bound_ratio']:.4f} |")
+
+
+if __name__ == "__main__":
+    main()
