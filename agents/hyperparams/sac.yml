@@ -1,0 +1,18 @@
+# rl-zoo3 format: python -m rl_zoo3.train --algo sac --env SoftLanding-v0 --gym-packages softland_env --conf-file agents/hyperparams/sac.yml
+SoftLanding-v0:
+  n_envs: 8
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 10000
+  gamma: 0.995
+  tau: 0.01
+  train_freq: 8
+  gradient_steps: 2
+  ent_coef: 'auto'
+  normalize: false
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  env_kwargs:
+    dispersion_scale: 2.0

@@ -1,0 +1,72 @@
+"""Action wrappers used in training (rl-zoo3's ``env_wrapper`` key) and replayed at inference.
+
+``StayLit``: once the engine is lit, a command ``a <= 0`` means minimum throttle (60 %) instead of
+a shutdown for good. Why: with per-step Gaussian exploration a lit engine is shut down within a few
+cycles (the noise crosses 0), so the agent never sees a complete burn and learns "ignite at once"
+or "never burn". The stage still shuts its engine down itself at zero speed. The transform is a
+function of the observation alone (observation 3, the throttle, is > 0 exactly while the engine
+burns), so the trained policy is flown on the plain env by applying :func:`stay_lit` to its actions
+(``agents.load`` does that for models trained with it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+#: Smallest positive command: engine lit at minimum flow (195 kg/s).
+MIN_LIT = 1e-6
+THROTTLE_OBS = 3
+
+
+def stay_lit(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Actions with ``a <= 0`` raised to the minimum lit command where the engine burns (obs[3] > 0)."""
+    obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
+    acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
+    lit = obs[:, THROTTLE_OBS] > 0
+    acts[lit] = np.maximum(acts[lit], MIN_LIT)
+    return acts.reshape(np.shape(actions))
+
+
+class StayLit(gym.Wrapper):
+    """Single-env form of :func:`stay_lit` (for rl-zoo3 / ``make_vec_env``)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        action = stay_lit(self._obs[None], np.asarray(action, dtype=np.float32)[None])[0]
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+class VecStayLit(VecEnvWrapper):
+    """VecEnv form of :func:`stay_lit` (same-step autoreset: the stored obs is the next step's)."""
+
+    def reset(self):
+        self._obs = self.venv.reset()
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(stay_lit(self._obs, actions))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        return obs, rewards, dones, infos
+
+
+#: dotted name of a gym wrapper -> its VecEnv form, for the native training VecEnv.
+VEC_FORMS = {"agents.wrappers.StayLit": VecStayLit}
+#: dotted name of a gym wrapper -> its action transform at inference.
+ACTION_TRANSFORMS = {"agents.wrappers.StayLit": "stay_lit"}
