@@ -1,0 +1,328 @@
+"""Throughput of SoftLanding-v0: single env, native vector env, SB3 VecEnv, and the harness.
+
+Prints figures and ratios (it is a script, not a timed test)::
+
+    python benchmarks/bench_throughput.py            # full run (a few minutes)
+    python benchmarks/bench_throughput.py --quick    # shorter runs, fewer sizes
+    python benchmarks/bench_throughput.py --output results/throughput.md
+
+Sections:
+
+1. single env steps/s (``gymnasium.make``, default wrappers) vs CartPole-v1 and Pendulum-v1;
+2. vector env steps/s at N = 16, 256, 4096 (``make_vec(..., "vector_entry_point")``) vs Gymnasium's
+   native CartPole vector env and vs a ``SyncVectorEnv`` of SoftLanding-v0;
+3. SB3 PPO training steps/s with :class:`softland_env.sb3_vec.SoftLandingVecEnv` vs
+   ``DummyVecEnv`` at N = 8 and 64 (``torch.set_num_threads(1)``), total and rollout-only;
+4. :func:`harness_benchmarks` (the Monte Carlo harness; filled in by the harness's author).
+
+Every env gets the same kind of actions: a pool pre-sampled from its own action space, cycled, so
+action sampling is outside the timed loop. Episode ends are handled inside it (``reset`` for single
+envs, autoreset for vector envs), as in training. Numbers depend on the machine and on what else
+runs on it; the script prints the machine it ran on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import softland_env  # noqa: E402  - registers SoftLanding-v0
+
+ENV_ID = "SoftLanding-v0"
+ACTION_POOL = 64  # pre-sampled actions (or action batches), cycled
+
+# Targets of issue 6.
+TARGET_SINGLE_VS_CARTPOLE = 0.7
+TARGET_VECTOR_4096_STEPS_S = 10e6
+TARGET_VECTOR_VS_CARTPOLE = 0.7
+
+
+@dataclass
+class Row:
+    """One measured figure: ``value`` in ``unit`` (steps/s or s), with an optional comparison."""
+
+    section: str
+    name: str
+    value: float
+    unit: str
+    note: str = ""
+
+
+def _timed(run: Callable[[], int], min_seconds: float) -> float:
+    """Steps per second of ``run`` (which returns the number of env steps it took), repeated until
+    ``min_seconds`` have passed; the best of the repeats (least disturbed by other work)."""
+    best = 0.0
+    spent = 0.0
+    while spent < min_seconds or best == 0.0:
+        t0 = time.perf_counter()
+        steps = run()
+        dt = time.perf_counter() - t0
+        spent += dt
+        best = max(best, steps / dt)
+    return best
+
+
+# -- 1. single env ---------------------------------------------------------------------------------
+
+
+def single_env_steps_per_s(env_id: str, steps: int, min_seconds: float) -> float:
+    """Steps/s of ``gym.make(env_id)`` with its default wrappers, resets included."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(ACTION_POOL)]
+
+    def run() -> int:
+        for k in range(steps):
+            _, _, terminated, truncated, _ = env.step(actions[k % ACTION_POOL])
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    run()  # warm-up (numba compilation or cache load)
+    rate = _timed(run, min_seconds)
+    env.close()
+    return rate
+
+
+# -- 2. vector envs --------------------------------------------------------------------------------
+
+
+def vector_env_steps_per_s(
+    make: Callable[[], gym.vector.VectorEnv], total_steps: int, min_seconds: float
+) -> float:
+    """Env steps/s (N x vector steps per second) of a vector env, autoresets included."""
+    envs = make()
+    n = envs.num_envs
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    actions = [envs.action_space.sample() for _ in range(ACTION_POOL)]
+    iterations = max(20, total_steps // n)
+
+    def run() -> int:
+        for k in range(iterations):
+            envs.step(actions[k % ACTION_POOL])
+        return iterations * n
+
+    for k in range(min(iterations, 50)):  # warm-up
+        envs.step(actions[k % ACTION_POOL])
+    rate = _timed(run, min_seconds)
+    envs.close()
+    return rate
+
+
+# -- 3. SB3 PPO ------------------------------------------------------------------------------------
+
+
+def ppo_steps_per_s(make_venv: Callable[[], object], total_timesteps: int) -> tuple[float, float]:
+    """(total, rollout-only) env steps/s of an SB3 PPO run on ``make_venv()``.
+
+    PPO: n_steps = 2048 // N, batch 256, 4 epochs, MlpPolicy on the CPU with one torch thread.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+
+    class RolloutClock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.seconds = 0.0
+            self._t0 = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.seconds += time.perf_counter() - self._t0
+
+        def _on_step(self) -> bool:
+            return True
+
+    venv = make_venv()
+    n = venv.num_envs
+    model = PPO(
+        "MlpPolicy", venv, n_steps=max(16, 2048 // n), batch_size=256, n_epochs=4, seed=0,
+        device="cpu", verbose=0,
+    )
+    model.learn(total_timesteps=n * model.n_steps)  # warm-up: compile, first allocations
+    clock = RolloutClock()
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total_timesteps, callback=clock, reset_num_timesteps=True)
+    wall = time.perf_counter() - t0
+    steps = model.num_timesteps
+    venv.close()
+    return steps / wall, steps / max(clock.seconds, 1e-9)
+
+
+# -- 4. harness ------------------------------------------------------------------------------------
+
+
+def harness_benchmarks(quick: bool = False) -> list[Row]:
+    """HOOK for the harness engineer: Monte Carlo harness timings, in seconds.
+
+    To report (section "harness", unit "s"):
+
+    - wall time of 1000 scenarios flown by the LQR baseline;
+    - wall time of 100 000 scenarios flown by the LQR baseline;
+    - wall time of 1000 scenarios flown by a pretrained agent.
+
+    Skipped, with a message, while :mod:`softland_env.harness` cannot be imported.
+    """
+    try:
+        import softland_env.harness  # noqa: F401
+    except ImportError as exc:
+        print(f"[harness] skipped: softland_env.harness is not importable ({exc})")
+        return []
+    rows: list[Row] = []
+    # TODO(harness): time the three runs above and append e.g.
+    # rows.append(Row("harness", "LQR, 1000 scenarios", seconds, "s"))
+    print("[harness] softland_env.harness found, but harness_benchmarks() is not filled in yet")
+    return rows
+
+
+# -- driver ----------------------------------------------------------------------------------------
+
+
+def _fmt(value: float, unit: str) -> str:
+    if unit == "steps/s":
+        if value >= 1e6:
+            return f"{value / 1e6:.2f} M steps/s"
+        return f"{value / 1e3:.1f} k steps/s"
+    return f"{value:.3g} {unit}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs, N=4096 sync skipped")
+    parser.add_argument("--output", type=Path, help="also write the results as markdown here")
+    parser.add_argument(
+        "--skip-ppo", action="store_true", help="skip the SB3 PPO section (needs torch)"
+    )
+    args = parser.parse_args(argv)
+    quick = args.quick
+    min_seconds = 0.5 if quick else 2.0
+    rows: list[Row] = []
+    lines: list[str] = []
+
+    def report(row: Row) -> None:
+        rows.append(row)
+        text = f"  {row.name:<48} {_fmt(row.value, row.unit):>18}  {row.note}"
+        print(text, flush=True)
+
+    def verdict(label: str, value: float, target: float, unit: str = "x") -> None:
+        ok = value >= target
+        text = f"  TARGET {label}: {value:.3g}{unit} vs >= {target:.3g}{unit}: {'MET' if ok else 'MISSED'}"
+        lines.append(text.strip())
+        print(text, flush=True)
+
+    machine = (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
+        f"numba {'on' if softland_env.physics.HAVE_NUMBA else 'OFF'}"
+    )
+    print(f"machine: {machine}{'  (quick)' if quick else ''}")
+
+    # 1. single env
+    print("\n1. single env (gymnasium.make, default wrappers)")
+    steps = 20_000 if quick else 100_000
+    single = {env_id: single_env_steps_per_s(env_id, steps, min_seconds)
+              for env_id in (ENV_ID, "CartPole-v1", "Pendulum-v1")}
+    for env_id, rate in single.items():
+        note = "" if env_id == ENV_ID else f"SoftLanding = {single[ENV_ID] / rate:.2f}x"
+        report(Row("single", env_id, rate, "steps/s", note))
+    verdict("single env vs CartPole-v1", single[ENV_ID] / single["CartPole-v1"],
+            TARGET_SINGLE_VS_CARTPOLE)
+
+    # 2. vector envs
+    print("\n2. vector envs (env steps/s = N x vector steps/s)")
+    total = 500_000 if quick else 4_000_000
+    native = {}
+    for n in (16, 256, 4096):
+        native[n] = vector_env_steps_per_s(
+            lambda n=n: gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point"),
+            total, min_seconds,
+        )
+        cartpole = vector_env_steps_per_s(
+            lambda n=n: gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point"),
+            total, min_seconds,
+        )
+        report(Row("vector", f"SoftLanding native, N={n}", native[n], "steps/s"))
+        report(Row("vector", f"CartPole native, N={n}", cartpole, "steps/s",
+                   f"SoftLanding = {native[n] / cartpole:.2f}x"))
+        if n == 4096 and quick:
+            print(f"  {'SoftLanding SyncVectorEnv, N=4096':<48} {'skipped (--quick)':>18}")
+        else:
+            sync = vector_env_steps_per_s(
+                lambda n=n: gym.make_vec(ENV_ID, n, vectorization_mode="sync"),
+                min(total, 200_000 if n < 4096 else 400_000), min_seconds,
+            )
+            report(Row("vector", f"SoftLanding SyncVectorEnv, N={n}", sync, "steps/s",
+                       f"native = {native[n] / sync:.1f}x"))
+        if n == 4096:
+            verdict("vector env N=4096 steps/s", native[n] / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M")
+            verdict("vector env N=4096 vs CartPole vector env", native[n] / cartpole,
+                    TARGET_VECTOR_VS_CARTPOLE)
+
+    # 3. SB3
+    if not args.skip_ppo:
+        print("\n3. SB3 PPO (MlpPolicy, CPU, 1 torch thread): training steps/s, total / rollout-only")
+        from stable_baselines3.common.env_util import make_vec_env
+
+        from softland_env.sb3_vec import SoftLandingVecEnv
+
+        timesteps = 8192 if quick else 16384
+        repeats = 1 if quick else 2
+        for n in (8, 64):
+            makers = {
+                "native": lambda n=n: SoftLandingVecEnv(n, seed=0),
+                "dummy": lambda n=n: make_vec_env(ENV_ID, n_envs=n, seed=0),
+            }
+            best = {name: (0.0, 0.0) for name in makers}
+            for _ in range(repeats):  # interleaved, best of: less exposed to other work
+                for name, make in makers.items():
+                    total_rate, rollout_rate = ppo_steps_per_s(make, timesteps)
+                    best[name] = (max(best[name][0], total_rate), max(best[name][1], rollout_rate))
+            (nat_total, nat_roll), (dum_total, dum_roll) = best["native"], best["dummy"]
+            report(Row("ppo", f"PPO native SoftLandingVecEnv, N={n}", nat_total, "steps/s",
+                       f"rollout-only {_fmt(nat_roll, 'steps/s')}"))
+            report(Row("ppo", f"PPO DummyVecEnv, N={n}", dum_total, "steps/s",
+                       f"rollout-only {_fmt(dum_roll, 'steps/s')}; native = "
+                       f"{nat_total / dum_total:.2f}x total, {nat_roll / dum_roll:.2f}x rollout"))
+
+    # 4. harness
+    print("\n4. harness")
+    for row in harness_benchmarks(quick):
+        report(row)
+
+    if args.output is not None:
+        out = [f"# SoftLanding-v0 throughput{' (quick)' if quick else ''}", "", f"Machine: {machine}", ""]
+        titles = {"single": "Single env", "vector": "Vector envs", "ppo": "SB3 PPO", "harness": "Harness"}
+        for section, title in titles.items():
+            chosen = [r for r in rows if r.section == section]
+            if not chosen:
+                continue
+            out += [f"## {title}", "", "| run | figure | note |", "|---|---:|---|"]
+            out += [f"| {r.name} | {_fmt(r.value, r.unit)} | {r.note} |" for r in chosen]
+            out.append("")
+        if lines:
+            out += ["## Targets", ""] + [f"- {line}" for line in lines] + [""]
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text("\n".join(out))
+        print(f"\nwrote {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

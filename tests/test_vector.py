@@ -1,0 +1,456 @@
+"""The native vector env (Gymnasium) and its SB3 VecEnv: equivalence with single envs, autoreset,
+options, errors, and a short real PPO run."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import softland_env  # noqa: F401 - registers SoftLanding-v0
+from softland_env import transition as tr
+from softland_env.vector import SoftLandingVectorEnv, StageBatch
+
+ENV_ID = "SoftLanding-v0"
+
+
+def make_vec(num_envs: int, **kwargs: Any) -> SoftLandingVectorEnv:
+    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def assert_same(a: Any, b: Any, path: str = "") -> None:
+    """Exact equality of nested infos/arrays, NaN equal to NaN, types and dtypes included."""
+    assert type(a) is type(b), f"{path}: {type(a)} != {type(b)}"
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), f"{path}: keys {sorted(a)} != {sorted(b)}"
+        for key in a:
+            assert_same(a[key], b[key], f"{path}.{key}")
+    elif isinstance(a, np.ndarray):
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), f"{path}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    else:
+        assert a == b or (a != a and b != b), f"{path}: {a!r} != {b!r}"
+
+
+def info_row(infos: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env ``i``'s entries of a vector info dict (masks dropped)."""
+    return {
+        key: info_row(value, i) if isinstance(value, dict) else value[i]
+        for key, value in infos.items()
+        if not key.startswith("_")
+    }
+
+
+def random_actions(n_steps: int, num_envs: int, seed: int = 0) -> np.ndarray:
+    """Throttle commands with the engine lit about 2/3 of the time, so episodes vary."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-0.5, 1.0, size=(n_steps, num_envs, 1)).astype(np.float32)
+
+
+# -- construction ----------------------------------------------------------------------------------
+
+
+def test_make_vec_returns_native_vector_env():
+    envs = make_vec(4, dispersion_scale=2.0)
+    single = gym.make(ENV_ID)
+    assert isinstance(envs, SoftLandingVectorEnv)
+    assert envs.num_envs == 4
+    assert envs.spec is not None and envs.spec.id == ENV_ID
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    assert envs.single_observation_space == single.observation_space
+    assert envs.single_action_space == single.action_space
+    assert envs.observation_space == gym.vector.utils.batch_space(single.observation_space, 4)
+    assert envs.action_space == gym.vector.utils.batch_space(single.action_space, 4)
+    obs, info = envs.reset(seed=0)
+    assert obs.dtype == np.float32 and obs in envs.observation_space
+    assert info["_scenario"].all()
+    obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
+    assert obs in envs.observation_space
+    assert rew.dtype == np.float64 and term.dtype == np.bool_ and trunc.dtype == np.bool_
+    assert info == {}  # nothing finished: the common step builds no info
+    envs.close()
+
+
+@pytest.mark.filterwarnings("ignore:.*render_mode")
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"max_ignitions": 0}, {"dispersion": {"nope": 0.1}}, {"max_time": -1.0}, {"render_mode": "x"}],
+)
+def test_invalid_arguments_rejected_like_single_env(kwargs):
+    with pytest.raises(ValueError):
+        gym.make(ENV_ID, **kwargs).unwrapped  # noqa: B018
+    with pytest.raises(ValueError):
+        make_vec(2, **kwargs)
+
+
+def test_invalid_num_envs():
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError):
+            SoftLandingVectorEnv(num_envs=bad)
+
+
+# -- equivalence -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, n_steps",
+    [({"max_ignitions": 3}, 420), ({"max_time": 3.0, "dispersion_scale": 2.0}, 300)],
+)
+def test_vector_env_equals_single_envs(kwargs, n_steps):
+    """N gym.make envs seeded s+i, autoreset on the next step, vs one make_vec seeded s."""
+    n, seed = 6, 11
+    singles = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
+    envs = make_vec(n, **kwargs)
+    obs_v, _ = envs.reset(seed=seed)
+    obs_s = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)
+    pending = [False] * n
+    ends = terminations = 0
+    for actions in random_actions(n_steps, n):
+        obs_v, rew_v, term_v, trunc_v, info_v = envs.step(actions)
+        for i, env in enumerate(singles):
+            if pending[i]:  # next-step autoreset: reset obs, reward 0, no flags
+                obs, _ = env.reset()
+                rew, term, trunc, info = 0.0, False, False, {}
+            else:
+                obs, rew, term, trunc, info = env.step(actions[i])
+            pending[i] = term or trunc
+            np.testing.assert_array_equal(obs_v[i], obs)
+            assert rew_v[i] == rew and term_v[i] == term and trunc_v[i] == trunc
+            if term or trunc:
+                ends += 1
+                terminations += term
+                assert info_v["_landing_speed"][i]
+                np.testing.assert_equal(info_v["landing_speed"][i], info["landing_speed"])
+                assert info_v["is_success"][i] == info["is_success"]
+                assert info_v["fuel_used"][i] == info["fuel_used"]
+            elif "_landing_speed" in info_v:
+                assert not info_v["_landing_speed"][i]
+    assert ends >= n  # every env crossed at least one episode end
+    if "max_time" in kwargs:
+        assert terminations < ends  # truncations happened
+    else:
+        assert terminations == ends
+
+
+def test_infos_equal_sync_vector_env():
+    """Reset and step infos (end-of-episode records, scenarios, masks, dtypes) as SyncVectorEnv's."""
+    n, kwargs = 5, {"max_time": 2.0, "max_ignitions": 2}
+    envs = make_vec(n, **kwargs)
+    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kwargs)
+    for a, b in zip(envs.reset(seed=3), sync.reset(seed=3)):
+        assert_same(a, b)
+    finished = 0
+    for t, actions in enumerate(random_actions(160, n, seed=4)):
+        out_v, out_s = envs.step(actions), sync.step(actions)
+        for name, a, b in zip(("obs", "rew", "term", "trunc", "info"), out_v, out_s):
+            assert_same(a, b, f"step {t} {name}")
+        finished += int(out_v[2].sum() + out_v[3].sum())
+    assert finished >= 2 * n
+
+
+def landing_policy(obs: np.ndarray) -> np.ndarray:
+    """A crude hoverslam: ignite at 30 m/s^2 of stopping deceleration, then throttle to match it."""
+    stop = obs[:, 6] * 50.0  # m/s^2
+    mass = 20000.0 - obs[:, 4] * 2000.0  # kg, nominal
+    flow = mass * (stop + 9.81) / 2766.0  # kg/s
+    throttle = np.clip((flow - 195.0) / 130.0, 0.05, 1.0)
+    lit = (obs[:, 3] > 0) | (stop > 30.0)
+    return np.where(lit, throttle, -1.0).astype(np.float32)[:, None]
+
+
+def test_landings_match_single_env_records():
+    """Powered landings: every record (landing speed, success, ...) equals the single env's."""
+    n, kwargs = 4, {"dispersion_scale": 2.0, "soft_landing_speed": 3.0}
+    envs = make_vec(n, **kwargs)
+    singles = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
+    obs_v, _ = envs.reset(seed=100)
+    obs_s = np.stack([env.reset(seed=100 + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)
+    records: dict[int, dict] = {}
+    vector_infos: dict[int, dict] = {}
+    for _ in range(600):
+        actions = landing_policy(obs_v)
+        obs_v, _, term, trunc, info = envs.step(actions)
+        for i, env in enumerate(singles):
+            if i in records:
+                continue
+            obs, _, te, tru, rec = env.step(actions[i])
+            np.testing.assert_array_equal(obs, obs_v[i])
+            if te or tru:
+                assert te and term[i]
+                records[i] = rec
+                vector_infos[i] = info_row(info, i)
+        if len(records) == n:
+            break
+    assert len(records) == n
+    assert all(r["landing_speed"] < 10.0 for r in records.values())
+    successes = [r["is_success"] for r in records.values()]
+    assert any(successes) and not all(successes)
+    for i, rec in records.items():
+        for key, value in rec.items():
+            got = vector_infos[i][key]
+            if key == "scenario":
+                assert got == value
+            else:
+                np.testing.assert_equal(got, value, err_msg=key)
+
+
+def test_batch_record_equals_episode_record():
+    batch = StageBatch(3)
+    batch.reset_rows(range(3), seeds=[1, 2, 3])
+    from softland_env.env import episode_record
+
+    for i in range(3):
+        expected = episode_record(batch.state[i], batch.scenario_dict(i), 2.0)
+        assert_same(batch.episode_record(i), expected)
+
+
+# -- autoreset and options -------------------------------------------------------------------------
+
+
+def test_next_step_autoreset():
+    n = 3
+    envs = make_vec(n, max_time=0.2, dispersion_scale=0.0)  # truncation after 5 cycles, no dispersion
+    first, _ = envs.reset(seed=0)
+    for step in range(5):
+        obs, rew, term, trunc, info = envs.step(np.ones((n, 1), np.float32))
+    assert trunc.all() and not term.any()
+    assert info["_touchdown_time"].all() and np.isnan(info["touchdown_time"]).all()
+    # The next step resets every env whatever the action, reward 0, no flags.
+    obs, rew, term, trunc, info = envs.step(np.array([[1.0], [-1.0], [0.3]], np.float32))
+    np.testing.assert_array_equal(obs, first)
+    np.testing.assert_array_equal(rew, 0.0)
+    assert not term.any() and not trunc.any()
+    assert info["_scenario"].all() and "landing_speed" not in info
+    # ...and the step after is an ordinary one.
+    obs, rew, term, trunc, info = envs.step(np.ones((n, 1), np.float32))
+    assert (rew < 0).all() and info == {}
+
+
+def test_reset_options_scenario_scenarios_and_mask():
+    n = 4
+    envs = make_vec(n)
+    single = gym.make(ENV_ID)
+    scenario = {"mass": -0.05, "speed": 0.05}
+    obs, info = envs.reset(seed=0, options={"scenario": scenario})
+    ref, _ = single.reset(options={"scenario": scenario})
+    np.testing.assert_array_equal(obs, np.tile(ref, (n, 1)))
+    np.testing.assert_array_equal(info["scenario"]["mass"], -0.05)
+
+    scenarios = [{"speed": 0.01 * i} for i in range(n)]
+    obs, info = envs.reset(options={"scenarios": scenarios})
+    for i in range(n):
+        np.testing.assert_array_equal(obs[i], single.reset(options={"scenario": scenarios[i]})[0])
+    assert envs.batch.scenario_dict(2)["speed"] == 0.02
+    obs, info = envs.reset(seed=5, options={"scenarios": [None, {"cx": 0.02}, None, None]})
+    np.testing.assert_array_equal(obs[0], single.reset(seed=5)[0])  # None: drawn as usual
+    assert info["scenario"]["cx"][1] == 0.02
+
+    # Reset only envs 1 and 3, the others keep flying.
+    for _ in range(10):
+        obs, *_ = envs.step(np.full((n, 1), 0.5, np.float32))
+    mask = np.array([False, True, False, True])
+    obs_m, info = envs.reset(seed=[None, 7, None, 9], options={"reset_mask": mask})
+    np.testing.assert_array_equal(obs_m[~mask], obs[~mask])
+    np.testing.assert_array_equal(obs_m[1], single.reset(seed=7)[0])
+    np.testing.assert_array_equal(obs_m[3], single.reset(seed=9)[0])
+    np.testing.assert_array_equal(info["_scenario"], mask)
+
+
+def test_reset_option_errors():
+    envs = make_vec(2)
+    with pytest.raises(ValueError, match="unknown"):
+        envs.reset(options={"bogus": 1})
+    with pytest.raises(ValueError):
+        envs.reset(options={"scenario": {"mass": 0.0}, "scenarios": [{}, {}]})
+    with pytest.raises(ValueError):
+        envs.reset(options={"scenarios": [{}]})
+    with pytest.raises(ValueError):
+        envs.reset(options={"scenario": {"mass": -2.0}})
+    with pytest.raises(TypeError):
+        envs.reset(options={"reset_mask": [True, False]})
+    with pytest.raises(ValueError):
+        envs.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+    with pytest.raises(ValueError):
+        envs.reset(seed=[1, 2, 3])
+    with pytest.raises(RuntimeError):
+        envs.step(np.zeros((2, 1), np.float32))  # never reset
+
+
+def test_seeding_determinism_and_fresh_arrays():
+    envs = make_vec(3)
+    obs1, _ = envs.reset(seed=42)
+    obs2, _ = envs.reset(seed=[42, 43, 44])
+    np.testing.assert_array_equal(obs1, obs2)
+    assert not np.array_equal(obs1[0], obs1[1])  # each env draws its own scenario
+    a, *_ = envs.step(np.full((3, 1), 0.5, np.float32))
+    a_copy = a.copy()
+    b, *_ = envs.step(np.full((3, 1), 0.5, np.float32))
+    assert a is not b and not np.shares_memory(a, b)
+    np.testing.assert_array_equal(a, a_copy)  # earlier results are never overwritten
+
+
+def test_bad_actions_raise_before_state_changes():
+    envs = make_vec(3)
+    envs.reset(seed=0)
+    before = envs.batch.state.copy()
+    for bad in (
+        np.array([[0.5], [np.nan], [0.5]], np.float32),
+        np.array([[0.5], [np.inf], [0.5]]),
+        np.zeros((2, 1), np.float32),
+        np.zeros((3, 2), np.float32),
+        "fast",
+    ):
+        with pytest.raises(ValueError):
+            envs.step(bad)
+    np.testing.assert_array_equal(envs.batch.state, before)
+    envs.step(np.zeros(3))  # shape (N,) is accepted too
+
+
+def test_gymnasium_record_episode_statistics():
+    envs = gym.wrappers.vector.RecordEpisodeStatistics(make_vec(2, max_time=0.4))
+    envs.reset(seed=0)
+    total = np.zeros(2)
+    for _ in range(10):
+        _, rew, term, trunc, info = envs.step(np.full((2, 1), 0.5, np.float32))
+        total += rew
+        if (term | trunc).any():
+            break
+    assert info["_episode"].all()
+    np.testing.assert_allclose(info["episode"]["r"], total, rtol=1e-6)
+    np.testing.assert_array_equal(info["episode"]["l"], 10)
+
+
+def test_render_env_zero():
+    envs = make_vec(2, render_mode="rgb_array")
+    envs.reset(seed=0)
+    frame = envs.render()
+    assert isinstance(frame, np.ndarray) and frame.shape == (480, 360, 3) and frame.dtype == np.uint8
+    envs.close()
+
+
+# -- Stable-Baselines3 adapter ---------------------------------------------------------------------
+
+
+def test_sb3_adapter_matches_dummy_vec_env():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    n, kwargs = 5, {"max_time": 3.0, "max_ignitions": 3}
+    native = SoftLandingVecEnv(n, seed=3, **kwargs)
+    dummy = make_vec_env(ENV_ID, n_envs=n, seed=3, env_kwargs=kwargs)  # Monitor-wrapped envs
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+    assert native.reset_infos[0]["scenario"] == dummy.reset_infos[0]["scenario"]
+    dones = truncations = 0
+    for actions in random_actions(200, n, seed=5):
+        obs, rew, done, infos = native.step(actions)
+        obs_d, rew_d, done_d, infos_d = dummy.step(actions)
+        np.testing.assert_array_equal(obs, obs_d)
+        np.testing.assert_array_equal(rew, rew_d)
+        np.testing.assert_array_equal(done, done_d)
+        assert obs.dtype == np.float32 and rew.dtype == np.float32 and done.dtype == np.bool_
+        for info, info_d in zip(infos, infos_d):
+            assert info.keys() == info_d.keys()
+            for key, value in info.items():
+                if key == "episode":
+                    assert value["r"] == info_d[key]["r"] and value["l"] == info_d[key]["l"]
+                else:
+                    np.testing.assert_equal(value, info_d[key], err_msg=key)
+            if "terminal_observation" in info:
+                dones += 1
+                truncations += info["TimeLimit.truncated"]
+    assert dones >= n and truncations > 0
+
+    with pytest.warns(UserWarning, match="already wrapped with a `Monitor`"):
+        monitored = VecMonitor(SoftLandingVecEnv(2, seed=0, max_time=0.4))
+    monitored.reset()
+    for _ in range(10):
+        _, _, done, infos = monitored.step(np.full((2, 1), 0.5, np.float32))
+    assert done.all() and infos[0]["episode"]["l"] == 10
+
+
+def test_sb3_adapter_attribute_api():
+    from stable_baselines3.common.monitor import Monitor
+
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    venv = SoftLandingVecEnv(3, seed=0, max_time=5.0)
+    venv.reset()
+    assert venv.get_attr("render_mode") == [None] * 3
+    assert venv.get_attr("max_time", indices=[0, 2]) == [5.0, 5.0]
+    assert venv.get_attr("scenario", 1)[0] == venv.batch.scenario_dict(1)
+    assert venv.has_attr("stage") and not venv.has_attr("no_such_thing")
+    venv.set_attr("soft_landing_speed", 3.0, indices=1)
+    assert venv.get_attr("soft_landing_speed") == [2.0, 3.0, 2.0]
+    with pytest.raises(AttributeError):
+        venv.set_attr("max_time", 1.0)
+    zero = {k: 0.0 for k in softland_env.SCENARIO_KEYS}
+    venv.set_attr("sigma", zero, indices=0)
+    venv.reset()
+    assert venv.get_attr("scenario", 0)[0] == zero  # the new sigma applies at the next reset
+    assert venv.env_method("episode_info", indices=0)[0]["fuel_used"] == 0.0
+    assert venv.env_is_wrapped(Monitor) == [True] * 3  # Monitor's "episode" info is built in
+    assert venv.env_is_wrapped(gym.wrappers.TimeLimit) == [False] * 3
+    assert len(venv.seed(5)) == 3
+    venv.set_options({"scenario": {"mass": 0.03}})
+    obs = venv.reset()
+    ref, _ = gym.make(ENV_ID).reset(options={"scenario": {"mass": 0.03}})
+    np.testing.assert_array_equal(obs, np.tile(ref, (3, 1)))
+    assert venv.reset_infos[2]["scenario"]["mass"] == 0.03
+    venv.set_options({"bogus": 1})
+    with pytest.raises(ValueError):
+        venv.reset()
+    with pytest.raises(ValueError):
+        venv.step(np.full((3, 1), np.nan, np.float32))
+    venv.close()
+
+
+def test_sb3_ppo_trains_saves_reloads(tmp_path):
+    torch = pytest.importorskip("torch")
+    from stable_baselines3 import PPO
+
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    torch.set_num_threads(1)
+    # max_time 4 s: episodes end within the run, so SB3's episode logging is exercised.
+    venv = SoftLandingVecEnv(8, seed=0, max_time=4.0)
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=2048)
+    assert model.num_timesteps == 2048
+    assert len(model.ep_info_buffer) > 0 and len(model.ep_success_buffer) > 0
+    assert {"r", "l", "t"} <= set(model.ep_info_buffer[0])
+    path = tmp_path / "ppo_softland.zip"
+    model.save(path)
+    loaded = PPO.load(path, env=SoftLandingVecEnv(8, seed=1), device="cpu")
+    obs = venv.reset()
+    np.testing.assert_array_equal(
+        model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]
+    )
+    loaded.learn(total_timesteps=256)  # the reloaded model keeps training on the native VecEnv
+    import warnings
+
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "not wrapped with a Monitor" warning
+        rewards, lengths = evaluate_policy(
+            loaded, SoftLandingVecEnv(4, seed=2, max_time=1.0), n_eval_episodes=4,
+            return_episode_rewards=True,
+        )
+    assert lengths == [25] * 4 and all(np.isfinite(rewards))
+
+
+def test_observation_kernels_consistent():
+    """observe() on selected rows and observe_batch() agree (the reset path uses the former)."""
+    batch = StageBatch(4)
+    batch.reset_rows(range(4), seeds=[0, 1, 2, 3])
+    a = np.empty((4, tr.N_OBS), np.float32)
+    b = np.empty((4, tr.N_OBS), np.float32)
+    batch.observe(a)
+    batch.observe(b, range(4))
+    np.testing.assert_array_equal(a, b)
