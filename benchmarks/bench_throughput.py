@@ -17,8 +17,9 @@ Sections:
 
 Every env gets the same kind of actions: a pool pre-sampled from its own action space, cycled, so
 action sampling is outside the timed loop. Episode ends are handled inside it (``reset`` for single
-envs, autoreset for vector envs), as in training. Numbers depend on the machine and on what else
-runs on it; the script prints the machine it ran on.
+envs, autoreset for vector envs), as in training. Figures that are compared are timed in turns
+(round after round, best round kept), so background load affects them alike. Numbers still depend
+on the machine and on what else runs on it; the script prints the machine it ran on.
 """
 
 from __future__ import annotations
@@ -58,25 +59,30 @@ class Row:
     note: str = ""
 
 
-def _timed(run: Callable[[], int], min_seconds: float) -> float:
-    """Steps per second of ``run`` (which returns the number of env steps it took), repeated until
-    ``min_seconds`` have passed; the best of the repeats (least disturbed by other work)."""
-    best = 0.0
-    spent = 0.0
-    while spent < min_seconds or best == 0.0:
-        t0 = time.perf_counter()
-        steps = run()
-        dt = time.perf_counter() - t0
-        spent += dt
-        best = max(best, steps / dt)
+def interleaved(runners: dict[str, Callable[[], int]], min_seconds: float) -> dict[str, float]:
+    """Best steps/s of each runner (a callable returning how many env steps it took).
+
+    The runners are timed in turns, round after round, until each has run ``min_seconds`` in all:
+    on a shared machine, the figures being compared then see the same background load, and the
+    best round is the one least disturbed by it.
+    """
+    best = dict.fromkeys(runners, 0.0)
+    spent = dict.fromkeys(runners, 0.0)
+    while min(spent.values()) < min_seconds:
+        for name, run in runners.items():
+            t0 = time.perf_counter()
+            steps = run()
+            dt = time.perf_counter() - t0
+            spent[name] += dt
+            best[name] = max(best[name], steps / dt)
     return best
 
 
 # -- 1. single env ---------------------------------------------------------------------------------
 
 
-def single_env_steps_per_s(env_id: str, steps: int, min_seconds: float) -> float:
-    """Steps/s of ``gym.make(env_id)`` with its default wrappers, resets included."""
+def single_env_runner(env_id: str, steps: int) -> Callable[[], int]:
+    """A runner of ``steps`` steps of ``gym.make(env_id)`` (default wrappers), resets included."""
     env = gym.make(env_id)
     env.reset(seed=0)
     env.action_space.seed(0)
@@ -89,25 +95,28 @@ def single_env_steps_per_s(env_id: str, steps: int, min_seconds: float) -> float
                 env.reset()
         return steps
 
-    run()  # warm-up (numba compilation or cache load)
-    rate = _timed(run, min_seconds)
-    env.close()
-    return rate
+    run()  # warm-up (numba compilation)
+    return run
 
 
 # -- 2. vector envs --------------------------------------------------------------------------------
 
 
-def vector_env_steps_per_s(
-    make: Callable[[], gym.vector.VectorEnv], total_steps: int, min_seconds: float
-) -> float:
-    """Env steps/s (N x vector steps per second) of a vector env, autoresets included."""
-    envs = make()
+#: Vector steps per timed round, at least: more than a SoftLanding episode under random actions
+#: (~300 cycles). The envs start together and stay nearly in step, so their resets come in bursts
+#: every episode; a shorter round could miss them all and flatter the figure.
+MIN_VECTOR_ITERATIONS = 400
+
+
+def vector_env_runner(
+    envs: gym.vector.VectorEnv, total_steps: int, min_iterations: int = MIN_VECTOR_ITERATIONS
+) -> Callable[[], int]:
+    """A runner of about ``total_steps`` env steps (N per vector step), autoresets included."""
     n = envs.num_envs
     envs.reset(seed=0)
     envs.action_space.seed(0)
     actions = [envs.action_space.sample() for _ in range(ACTION_POOL)]
-    iterations = max(20, total_steps // n)
+    iterations = max(min_iterations, total_steps // n)
 
     def run() -> int:
         for k in range(iterations):
@@ -116,9 +125,7 @@ def vector_env_steps_per_s(
 
     for k in range(min(iterations, 50)):  # warm-up
         envs.step(actions[k % ACTION_POOL])
-    rate = _timed(run, min_seconds)
-    envs.close()
-    return rate
+    return run
 
 
 # -- 3. SB3 PPO ------------------------------------------------------------------------------------
@@ -237,8 +244,10 @@ def main(argv: list[str] | None = None) -> int:
     # 1. single env
     print("\n1. single env (gymnasium.make, default wrappers)")
     steps = 20_000 if quick else 100_000
-    single = {env_id: single_env_steps_per_s(env_id, steps, min_seconds)
-              for env_id in (ENV_ID, "CartPole-v1", "Pendulum-v1")}
+    single = interleaved(
+        {env_id: single_env_runner(env_id, steps) for env_id in (ENV_ID, "CartPole-v1", "Pendulum-v1")},
+        min_seconds,
+    )
     for env_id, rate in single.items():
         note = "" if env_id == ENV_ID else f"SoftLanding = {single[ENV_ID] / rate:.2f}x"
         report(Row("single", env_id, rate, "steps/s", note))
@@ -247,32 +256,35 @@ def main(argv: list[str] | None = None) -> int:
 
     # 2. vector envs
     print("\n2. vector envs (env steps/s = N x vector steps/s)")
-    total = 500_000 if quick else 4_000_000
-    native = {}
+    total = 250_000 if quick else 1_000_000
     for n in (16, 256, 4096):
-        native[n] = vector_env_steps_per_s(
-            lambda n=n: gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point"),
-            total, min_seconds,
-        )
-        cartpole = vector_env_steps_per_s(
-            lambda n=n: gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point"),
-            total, min_seconds,
-        )
-        report(Row("vector", f"SoftLanding native, N={n}", native[n], "steps/s"))
-        report(Row("vector", f"CartPole native, N={n}", cartpole, "steps/s",
-                   f"SoftLanding = {native[n] / cartpole:.2f}x"))
-        if n == 4096 and quick:
-            print(f"  {'SoftLanding SyncVectorEnv, N=4096':<48} {'skipped (--quick)':>18}")
-        else:
-            sync = vector_env_steps_per_s(
-                lambda n=n: gym.make_vec(ENV_ID, n, vectorization_mode="sync"),
-                min(total, 200_000 if n < 4096 else 400_000), min_seconds,
+        runners = {
+            "native": vector_env_runner(
+                gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point"), total
+            ),
+            "cartpole": vector_env_runner(
+                gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point"), total
+            ),
+        }
+        if not (n == 4096 and quick):
+            # The Python loop over N envs is ~100x slower: fewer steps per round (its cost is
+            # per env step, so missing the reset bursts hardly changes it).
+            runners["sync"] = vector_env_runner(
+                gym.make_vec(ENV_ID, n, vectorization_mode="sync"), total // 20, min_iterations=20
             )
-            report(Row("vector", f"SoftLanding SyncVectorEnv, N={n}", sync, "steps/s",
-                       f"native = {native[n] / sync:.1f}x"))
+        rates = interleaved(runners, min_seconds)
+        native, cartpole = rates["native"], rates["cartpole"]
+        report(Row("vector", f"SoftLanding native, N={n}", native, "steps/s"))
+        report(Row("vector", f"CartPole native, N={n}", cartpole, "steps/s",
+                   f"SoftLanding = {native / cartpole:.2f}x"))
+        if "sync" in rates:
+            report(Row("vector", f"SoftLanding SyncVectorEnv, N={n}", rates["sync"], "steps/s",
+                       f"native = {native / rates['sync']:.1f}x"))
+        else:
+            print(f"  {'SoftLanding SyncVectorEnv, N=4096':<48} {'skipped (--quick)':>18}")
         if n == 4096:
-            verdict("vector env N=4096 steps/s", native[n] / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M")
-            verdict("vector env N=4096 vs CartPole vector env", native[n] / cartpole,
+            verdict("vector env N=4096 steps/s", native / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M")
+            verdict("vector env N=4096 vs CartPole vector env", native / cartpole,
                     TARGET_VECTOR_VS_CARTPOLE)
 
     # 3. SB3
