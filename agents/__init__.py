@@ -54,8 +54,9 @@ def detect_algo(path: str | os.PathLike) -> str:
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
             if "data" not in names or "policy.pth" not in names:
-                raise ValueError(f"{str(path)!r} is a zip but not a Stable-Baselines3 model "
-                                 "(no 'data' / 'policy.pth')")
+                raise ValueError(f"{str(path)!r} is not a complete Stable-Baselines3 model "
+                                 "(no 'data' / 'policy.pth' member: truncated or corrupt, "
+                                 "or another kind of zip)")
             bad = archive.testzip()  # CRC of every member: catches truncated or corrupted files
             if bad is not None:
                 raise ValueError(f"model file {str(path)!r} is corrupt (member {bad!r})")

@@ -1,9 +1,8 @@
-# rl-zoo3 format: python -m rl_zoo3.train --algo ppo --env SoftLanding-v0 --gym-packages softland_env --conf-file agents/hyperparams/ppo.yml
 SoftLanding-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
-  n_steps: 512
+  n_steps: 1024
   batch_size: 256
   n_epochs: 10
   gamma: 0.999
@@ -14,5 +13,9 @@ SoftLanding-v0:
   max_grad_norm: 0.5
   normalize: false
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  env_wrapper: agents.wrappers.StayLit
+  callback:
+    - agents.callbacks.InitialActionBias:
+        bias: -1.0
   env_kwargs:
     dispersion_scale: 2.0

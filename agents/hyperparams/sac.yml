@@ -1,4 +1,3 @@
-# rl-zoo3 format: python -m rl_zoo3.train --algo sac --env SoftLanding-v0 --gym-packages softland_env --conf-file agents/hyperparams/sac.yml
 SoftLanding-v0:
   n_envs: 8
   n_timesteps: !!float 3e5
@@ -6,7 +5,7 @@ SoftLanding-v0:
   learning_rate: !!float 1e-3
   buffer_size: 300000
   batch_size: 256
-  learning_starts: 10000
+  learning_starts: 5000
   gamma: 0.995
   tau: 0.01
   train_freq: 8
@@ -14,5 +13,9 @@ SoftLanding-v0:
   ent_coef: 'auto'
   normalize: false
   policy_kwargs: "dict(net_arch=[64, 64])"
+  callback:
+    - agents.callbacks.InitialActionBias:
+        bias: -2.5
+  env_wrapper: agents.wrappers.StayLit
   env_kwargs:
     dispersion_scale: 2.0
