@@ -206,6 +206,9 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
             t_left -= tau
             events |= kind
             if kind == EV_LEVEL:
+                # a touchdown located at the very instant of a stop can come out at -1e-11 m/s
+                if v < 0.0:
+                    v = 0.0
                 return level, v, m, flow, elapsed, events, stop_altitude
             flow = 0.0
             if kind == EV_STOP:

@@ -54,7 +54,10 @@ C_BONUS_SPEED_SCALE = 9  # [m/s], the bonus decays as exp(-v / scale)
 C_IMPACT_PENALTY = 10  # reward per m/s of landing speed (subtracted)
 C_ALTITUDE_SCALE = 11  # [m], observation scale of the altitude
 C_MAX_IGNITIONS = 12
-N_CFG = 13
+C_INV_ALTITUDE_SCALE = 13
+C_INV_MAX_FLOW = 14
+C_INV_MAX_IGNITIONS = 15
+N_CFG = 16
 
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
@@ -128,23 +131,29 @@ def env_step(state, scenario, cfg, action):
     return reward, terminated, truncated
 
 
+_INV_SPEED_SCALE = 1.0 / SPEED_SCALE
+_INV_ACCEL_SCALE = 1.0 / ACCEL_SCALE
+_INV_FUEL_SCALE = 1.0 / FUEL_SCALE
+
+
 @njit
 def observe(state, cfg, out):
     """Write the observation of a state row into ``out`` (float32, see the env's table)."""
+    # multiplications by reciprocals: divisions were a third of the per-env cost of a vector step
     h = state[S_ALTITUDE]
     v = state[S_SPEED]
-    out[0] = h / cfg[C_ALTITUDE_SCALE]
-    out[1] = v / SPEED_SCALE
-    out[2] = state[S_SPECIFIC_FORCE] / ACCEL_SCALE
-    out[3] = state[S_FLOW] / cfg[C_MAX_FLOW]
-    out[4] = state[S_FUEL_USED] / FUEL_SCALE
-    out[5] = state[S_IGNITIONS_LEFT] / cfg[C_MAX_IGNITIONS]
+    out[0] = h * cfg[C_INV_ALTITUDE_SCALE]
+    out[1] = v * _INV_SPEED_SCALE
+    out[2] = state[S_SPECIFIC_FORCE] * _INV_ACCEL_SCALE
+    out[3] = state[S_FLOW] * cfg[C_INV_MAX_FLOW]
+    out[4] = state[S_FUEL_USED] * _INV_FUEL_SCALE
+    out[5] = state[S_IGNITIONS_LEFT] * cfg[C_INV_MAX_IGNITIONS]
     stopping = 0.0
     if v > 0.0:
         stopping = v * v / (2.0 * max(h, 1.0))
         if stopping > STOPPING_DECEL_CAP:
             stopping = STOPPING_DECEL_CAP
-    out[6] = stopping / ACCEL_SCALE
+    out[6] = stopping * _INV_ACCEL_SCALE
 
 
 @njit
@@ -189,6 +198,9 @@ def make_cfg(
     cfg[C_IMPACT_PENALTY] = impact_penalty
     cfg[C_ALTITUDE_SCALE] = stage.initial_altitude
     cfg[C_MAX_IGNITIONS] = max_ignitions
+    cfg[C_INV_ALTITUDE_SCALE] = 1.0 / stage.initial_altitude
+    cfg[C_INV_MAX_FLOW] = 1.0 / stage.max_flow
+    cfg[C_INV_MAX_IGNITIONS] = 1.0 / max_ignitions
     return cfg
 
 
