@@ -54,7 +54,9 @@ def default_entries(extra_paths: list[str] | None = None, include_agents: bool =
             import agents
 
             for name in agents.available():
-                entries.append(Entry(name, "agent", agents.load(name), note="pretrained"))
+                card = agents.model_card(name)
+                how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
+                entries.append(Entry(name, "agent", agents.load(name), note=f"pretrained ({how})"))
         except ImportError:
             pass
     for path in extra_paths or []:
