@@ -192,10 +192,33 @@ def harness_benchmarks(quick: bool = False) -> list[Row]:
     except ImportError as exc:
         print(f"[harness] skipped: softland_env.harness is not importable ({exc})")
         return []
+    import time
+
+    from baselines.lqr import LQRPolicy
+    from softland_env.harness import evaluate, make_scenarios
+
     rows: list[Row] = []
-    # TODO(harness): time the three runs above and append e.g.
-    # rows.append(Row("harness", "LQR, 1000 scenarios", seconds, "s"))
-    print("[harness] softland_env.harness found, but harness_benchmarks() is not filled in yet")
+    evaluate(LQRPolicy(), make_scenarios(10))  # compile the kernels outside the timings
+    for n in (1000, 100_000):
+        scenarios = make_scenarios(n)
+        t0 = time.perf_counter()
+        evaluate(LQRPolicy(), scenarios)
+        seconds = time.perf_counter() - t0
+        print(f"  LQR, {n} scenarios: {seconds:.2f} s" + (
+            f"  (target 100 000 in < 30 s: {'MET' if seconds < 30 else 'MISSED'})" if n == 100_000 else ""))
+        rows.append(Row("harness", f"LQR, {n} scenarios", seconds, "s"))
+    try:
+        import agents
+
+        model = agents.load("ppo")
+        scenarios = make_scenarios(1000)
+        t0 = time.perf_counter()
+        evaluate(model, scenarios)
+        seconds = time.perf_counter() - t0
+        print(f"  pretrained PPO, 1000 scenarios: {seconds:.2f} s")
+        rows.append(Row("harness", "pretrained PPO, 1000 scenarios", seconds, "s"))
+    except (ImportError, ValueError) as exc:
+        print(f"[harness] pretrained agent skipped: {exc}")
     return rows
 
 
