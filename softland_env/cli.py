@@ -40,6 +40,21 @@ def _command_line(argv: list[str]) -> str:
     return "softland " + " ".join(shlex.quote(a) for a in argv)
 
 
+def _check_output_dir(path: str | None, option: str) -> None:
+    """Fail before any work if ``path`` (a folder to create or fill) is a file or lies under one."""
+    if not path:
+        return
+    p = Path(path)
+    for part in (p, *p.parents):
+        if part.exists() and not part.is_dir():
+            raise UserError(f"{option} {path!r}: {str(part)!r} is a file, not a folder")
+
+
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and seed < 0:
+        raise UserError(f"--seed must be >= 0, got {seed}")
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from baselines.programme import fuel_bound
     from baselines.registry import make_policy
@@ -48,6 +63,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
+    _check_seed(args.seed)
+    _check_output_dir(args.output, "--output")
     if args.scenario_file:
         scenarios = load_scenario_file(args.scenario_file)
     else:
@@ -83,6 +100,10 @@ def cmd_reproduce(args: argparse.Namespace, argv: list[str]) -> int:
     from softland_env.config import StageParameters
     from softland_env.harness import atomic_write
 
+    _check_seed(args.seed)
+    if not args.no_report:
+        _check_output_dir(str(Path(args.report).parent), "--report")
+        _check_output_dir(args.figures_dir, "--figures-dir")
     stage = StageParameters()
     rep = reproduce(episodes=args.episodes, seed=args.seed, stage=stage)
     if args.json:
@@ -110,6 +131,7 @@ def cmd_leaderboard(args: argparse.Namespace, argv: list[str]) -> int:
     for path in args.policy or []:
         if not Path(path).exists():
             raise UserError(f"--policy {path!r}: no such file")
+    _check_output_dir(args.output_dir, "--output-dir")
     scales = tuple(args.scales)
     entries = run_leaderboard(episodes=args.episodes, scales=scales, extra_paths=args.policy,
                               include_agents=not args.no_agents, progress=not args.no_progress)
@@ -176,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_reproduce(args, argv)
         if args.command == "leaderboard":
             return cmd_leaderboard(args, argv)
-    except (UserError, ValueError, FileNotFoundError) as exc:
+    except (UserError, ValueError, OSError) as exc:  # OSError: a path that cannot be written
         print(f"softland {args.command}: error: {exc}", file=sys.stderr)
         return 2
     parser.error(f"unknown command {args.command!r}")

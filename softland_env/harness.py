@@ -312,7 +312,13 @@ def evaluate(
         scenarios = make_scenarios()
     elif not isinstance(scenarios, np.ndarray):
         scenarios = scenarios_from_dicts(scenarios)
-    scenarios = np.asarray(scenarios, dtype=np.float64).reshape(-1, len(SCENARIO_KEYS))
+    scenarios = np.asarray(scenarios, dtype=np.float64)
+    if scenarios.ndim != 2 or scenarios.shape[1] != len(SCENARIO_KEYS) or scenarios.shape[0] < 1:
+        raise ValueError(
+            f"scenarios must be an (N, {len(SCENARIO_KEYS)}) array, N >= 1, columns "
+            f"{list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; got shape "
+            f"{scenarios.shape}"
+        )
     kwargs = dict(env_kwargs or {})
     if stage is not None:
         kwargs["stage"] = stage
@@ -345,7 +351,13 @@ def evaluate(
             obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
         )
         episode_start = np.zeros(n, dtype=bool)
-        acts = np.asarray(actions, dtype=np.float64).reshape(n, -1)[:, 0]
+        acts = np.asarray(actions, dtype=np.float64)
+        if acts.shape not in ((n,), (n, 1)):
+            raise ValueError(
+                f"policy returned actions of shape {acts.shape} for {n} observations; "
+                f"expected ({n}, 1) or ({n},)"
+            )
+        acts = acts.reshape(n)
         if not np.all(np.isfinite(acts[active])):
             raise ValueError("policy returned a NaN or infinite action")
         acts = np.clip(acts, -1.0, 1.0)
