@@ -112,6 +112,13 @@ class SoftLandingEnv(gym.Env):
     typical landing). At touchdown, with landing speed ``Vk`` [m/s]:
     ``+ soft_landing_bonus * exp(-Vk / bonus_speed_scale) - impact_penalty * Vk``
     (defaults 10, 2 m/s and 0.1 per m/s): 10 for a perfect touchdown, 3.5 at 2 m/s, -20 at 200 m/s.
+
+    Shaping (potential-based, so it changes when credit arrives, not which policy is best): each
+    step adds ``shaping_weight * (L(s) - L(s'))`` (default 0.1 per m/s), where ``L`` is the lowest
+    landing speed a constant-deceleration burn can still reach from the state (0 while a soft
+    landing is possible; see ``transition.reachable_landing_speed``) and ``L = 0`` at touchdown.
+    Over an episode it sums to ``shaping_weight * L(s_0)``, which is 0 from any start within the
+    study's dispersion. It tells a learner at once that it lit too early or too late.
     The leaderboard ranks on landing speed and fuel, not on reward.
 
     ## Starting State
@@ -147,6 +154,7 @@ class SoftLandingEnv(gym.Env):
     | `soft_landing_bonus` | 10.0             | reward of a zero-speed touchdown                    |
     | `bonus_speed_scale`  | 2.0              | [m/s] decay of the bonus with landing speed         |
     | `impact_penalty`     | 0.1              | reward per m/s of landing speed (subtracted)        |
+    | `shaping_weight`     | 0.1              | weight of the potential-based shaping (0: none)     |
     | `render_mode`        | None             | "rgb_array" or "human"                              |
 
     ```python
@@ -174,6 +182,7 @@ class SoftLandingEnv(gym.Env):
         soft_landing_bonus: float = 10.0,
         bonus_speed_scale: float = 2.0,
         impact_penalty: float = 0.1,
+        shaping_weight: float = 0.1,
         render_mode: str | None = None,
     ) -> None:
         self.stage = make_stage(stage)
@@ -191,6 +200,7 @@ class SoftLandingEnv(gym.Env):
             ("fuel_penalty", fuel_penalty),
             ("soft_landing_bonus", soft_landing_bonus),
             ("impact_penalty", impact_penalty),
+            ("shaping_weight", shaping_weight),
         ):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
@@ -211,6 +221,7 @@ class SoftLandingEnv(gym.Env):
             soft_landing_bonus=soft_landing_bonus,
             bonus_speed_scale=bonus_speed_scale,
             impact_penalty=impact_penalty,
+            shaping_weight=shaping_weight,
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)

@@ -31,7 +31,8 @@ S_IGNITION_ALTITUDE = 8  # altitude at the first ignition [m], -1 before
 S_STOP_ALTITUDE = 9  # altitude where the speed reached 0 with the engine on [m], -1 if never
 S_BURN_TIME = 10  # time with the engine lit [s]
 S_LANDING_SPEED = 11  # speed at touchdown [m/s], -1 before
-N_STATE = 12
+S_LANDING_BOUND = 12  # best landing speed still reachable [m/s] (reward shaping potential)
+N_STATE = 13
 
 # Scenario row.
 P_EXHAUST_VELOCITY = 0  # beta [m/s]
@@ -57,7 +58,8 @@ C_MAX_IGNITIONS = 12
 C_INV_ALTITUDE_SCALE = 13
 C_INV_MAX_FLOW = 14
 C_INV_MAX_IGNITIONS = 15
-N_CFG = 16
+C_SHAPING = 16  # reward per m/s of reachable landing speed lost (potential-based shaping)
+N_CFG = 17
 
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
@@ -74,6 +76,33 @@ def throttle_to_flow(action, min_flow, max_flow):
         if action > 1.0:
             action = 1.0
         return min_flow + (max_flow - min_flow) * action
+    return 0.0
+
+
+@njit
+def reachable_landing_speed(h, v, m, flow, ignitions_left, beta, gravity, min_flow, max_flow):
+    """The lowest landing speed [m/s] a constant-deceleration burn can still reach from here.
+
+    Drag is ignored (it only helps). 0 while a soft landing is still possible; for a stage that
+    is too low for full thrust, the speed left at the ground; for a lit stage too high for the
+    throttle floor, the speed of the fall after it stops; with the engine off for good, the speed
+    of the free fall. It is the potential of the reward shaping.
+    """
+    if v < 0.0:
+        v = 0.0
+    lit = flow > 0.0
+    if not lit and ignitions_left < 1.0:
+        return math.sqrt(v * v + 2.0 * gravity * max(h, 0.0))
+    if h <= 0.0:
+        return v
+    a_required = v * v / (2.0 * h)
+    a_max = beta * max_flow / m - gravity
+    if a_required > a_max:
+        return math.sqrt(max(v * v - 2.0 * a_max * h, 0.0))
+    if lit:
+        a_min = beta * min_flow / m - gravity
+        if a_required < a_min:
+            return math.sqrt(2.0 * gravity * max(h - v * v / (2.0 * a_min), 0.0))
     return 0.0
 
 
@@ -123,6 +152,16 @@ def env_step(state, scenario, cfg, action):
     )
     reward = -cfg[C_FUEL_PENALTY] * fuel
     terminated = (events & EV_LEVEL) != 0
+    # Potential-based shaping with the potential 0 at the end: it sums to a constant over any
+    # episode (0 from the design start), so it moves credit in time without changing what is best.
+    bound = 0.0
+    if not terminated:
+        bound = reachable_landing_speed(
+            h, v, m, flow, state[S_IGNITIONS_LEFT], scenario[P_EXHAUST_VELOCITY],
+            cfg[C_GRAVITY], cfg[C_MIN_FLOW], cfg[C_MAX_FLOW],
+        )
+    reward += cfg[C_SHAPING] * (state[S_LANDING_BOUND] - bound)
+    state[S_LANDING_BOUND] = bound
     if terminated:
         state[S_LANDING_SPEED] = v
         reward += cfg[C_SOFT_BONUS] * math.exp(-v / cfg[C_BONUS_SPEED_SCALE])
@@ -182,6 +221,7 @@ def make_cfg(
     soft_landing_bonus: float,
     bonus_speed_scale: float,
     impact_penalty: float,
+    shaping_weight: float = 0.0,
 ) -> np.ndarray:
     """The settings vector of an env."""
     cfg = np.zeros(N_CFG, dtype=np.float64)
@@ -201,6 +241,7 @@ def make_cfg(
     cfg[C_INV_ALTITUDE_SCALE] = 1.0 / stage.initial_altitude
     cfg[C_INV_MAX_FLOW] = 1.0 / stage.max_flow
     cfg[C_INV_MAX_IGNITIONS] = 1.0 / max_ignitions
+    cfg[C_SHAPING] = shaping_weight
     return cfg
 
 
@@ -221,6 +262,10 @@ def initial_rows(
     state[S_IGNITION_ALTITUDE] = -1.0
     state[S_STOP_ALTITUDE] = -1.0
     state[S_LANDING_SPEED] = -1.0
+    state[S_LANDING_BOUND] = reachable_landing_speed(
+        stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
+        max_ignitions, values["exhaust_velocity"], stage.gravity, stage.min_flow, stage.max_flow,
+    )
     state[S_SPECIFIC_FORCE] = specific_force(
         stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
         values["exhaust_velocity"], values["drag_area"],
