@@ -359,10 +359,21 @@ def last_checkpoint(checkpoint_dir: Path) -> tuple[Path, int] | None:
         middle = path.stem[len(CHECKPOINT_PREFIX) + 1 : -len("_steps")]
         if middle.isdigit():
             found.append((int(middle), path))
-    if not found:
-        return None
-    steps, path = max(found)
-    return path, steps
+    # SB3 writes checkpoints in place: one interrupted mid-save is a truncated zip; skip those
+    for steps, path in sorted(found, reverse=True):
+        if _complete_zip(path):
+            return path, steps
+    return None
+
+
+def _complete_zip(path: Path) -> bool:
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return "data" in zf.namelist() and zf.testzip() is None
+    except (zipfile.BadZipFile, OSError):
+        return False
 
 
 # -- training -------------------------------------------------------------------------------------

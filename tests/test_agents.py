@@ -177,3 +177,19 @@ def test_load_other_algorithm() -> None:
         agents.load(agents.PRETRAINED_DIR / "sac.zip", algo="ppo")
     with pytest.raises(ValueError, match="PPO model, not SAC"):
         agents.load(agents.PRETRAINED_DIR / "ppo.zip", algo="sac")
+
+
+def test_resume_skips_a_truncated_checkpoint(tmp_path):
+    from agents.train import CHECKPOINT_PREFIX, last_checkpoint
+
+    good = tmp_path / f"{CHECKPOINT_PREFIX}_100_steps.zip"
+    import zipfile
+
+    with zipfile.ZipFile(good, "w") as zf:
+        zf.writestr("data", "{}")
+    bad = tmp_path / f"{CHECKPOINT_PREFIX}_200_steps.zip"
+    bad.write_bytes(good.read_bytes()[:20])  # interrupted mid-save
+    assert last_checkpoint(tmp_path) == (good, 100)
+    bad.unlink()
+    good.unlink()
+    assert last_checkpoint(tmp_path) is None
