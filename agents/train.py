@@ -218,8 +218,11 @@ class InferencePolicy:
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self.obs_std = None if obs_var is None else np.sqrt(np.asarray(obs_var, np.float64) + epsilon)
         self.clip_obs = float(clip_obs)
-        if action_transform not in (None, "stay_lit"):
-            raise ValueError(f"unknown action transform {action_transform!r}")
+        from agents.wrappers import TRANSFORMS
+
+        if action_transform is not None and action_transform not in TRANSFORMS:
+            raise ValueError(f"unknown action transform {action_transform!r}; "
+                             f"known: {sorted(TRANSFORMS)}")
         self.action_transform = action_transform
 
     @classmethod
@@ -241,10 +244,10 @@ class InferencePolicy:
         actions, state = self.model.predict(self.normalize(observation), state=state,
                                             episode_start=episode_start,
                                             deterministic=deterministic)
-        if self.action_transform == "stay_lit":
-            from agents.wrappers import stay_lit
+        if self.action_transform is not None:
+            from agents.wrappers import TRANSFORMS
 
-            actions = stay_lit(observation, actions)
+            actions = TRANSFORMS[self.action_transform](observation, actions)
         return actions, state
 
 

@@ -7,6 +7,11 @@ or "never burn". The stage still shuts its engine down itself at zero speed. The
 function of the observation alone (observation 3, the throttle, is > 0 exactly while the engine
 burns), so the trained policy is flown on the plain env by applying :func:`stay_lit` to its actions
 (``agents.load`` does that for models trained with it).
+
+``LitThrottle``: as ``StayLit``, and once lit the whole command range [-1, 1] maps onto the
+throttle range (60 % at -1, 100 % at +1). Why: under ``StayLit`` a policy whose mean sits below 0
+(as it must before ignition) holds the throttle at exactly 60 % and gets no gradient to modulate
+it; here every command moves the throttle.
 """
 
 from __future__ import annotations
@@ -31,8 +36,19 @@ def stay_lit(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return acts.reshape(np.shape(actions))
 
 
+def lit_throttle(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Where the engine burns (obs[3] > 0), map the command [-1, 1] onto the lit range (0, 1]."""
+    obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
+    acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
+    lit = obs[:, THROTTLE_OBS] > 0
+    acts[lit] = np.maximum(0.5 * (np.clip(acts[lit], -1.0, 1.0) + 1.0), MIN_LIT)
+    return acts.reshape(np.shape(actions))
+
+
 class StayLit(gym.Wrapper):
     """Single-env form of :func:`stay_lit` (for rl-zoo3 / ``make_vec_env``)."""
+
+    transform = staticmethod(stay_lit)
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
@@ -44,21 +60,29 @@ class StayLit(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        action = stay_lit(self._obs[None], np.asarray(action, dtype=np.float32)[None])[0]
+        action = self.transform(self._obs[None], np.asarray(action, dtype=np.float32)[None])[0]
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._obs = obs
         return obs, reward, terminated, truncated, info
 
 
+class LitThrottle(StayLit):
+    """Single-env form of :func:`lit_throttle`."""
+
+    transform = staticmethod(lit_throttle)
+
+
 class VecStayLit(VecEnvWrapper):
     """VecEnv form of :func:`stay_lit` (same-step autoreset: the stored obs is the next step's)."""
+
+    transform = staticmethod(stay_lit)
 
     def reset(self):
         self._obs = self.venv.reset()
         return self._obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(stay_lit(self._obs, actions))
+        self.venv.step_async(self.transform(self._obs, actions))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -66,7 +90,16 @@ class VecStayLit(VecEnvWrapper):
         return obs, rewards, dones, infos
 
 
+class VecLitThrottle(VecStayLit):
+    """VecEnv form of :func:`lit_throttle`."""
+
+    transform = staticmethod(lit_throttle)
+
+
 #: dotted name of a gym wrapper -> its VecEnv form, for the native training VecEnv.
-VEC_FORMS = {"agents.wrappers.StayLit": VecStayLit}
+VEC_FORMS = {"agents.wrappers.StayLit": VecStayLit, "agents.wrappers.LitThrottle": VecLitThrottle}
 #: dotted name of a gym wrapper -> its action transform at inference.
-ACTION_TRANSFORMS = {"agents.wrappers.StayLit": "stay_lit"}
+ACTION_TRANSFORMS = {"agents.wrappers.StayLit": "stay_lit",
+                     "agents.wrappers.LitThrottle": "lit_throttle"}
+#: action transform name -> function of (observations, actions)
+TRANSFORMS = {"stay_lit": stay_lit, "lit_throttle": lit_throttle}

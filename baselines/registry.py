@@ -11,8 +11,16 @@ BASELINE_NAMES = ("open-loop", "lqr", "guidance")
 AGENT_NAMES = ("ppo", "sac")
 
 
+def _shipped_agents() -> tuple[str, ...]:
+    try:
+        import agents
+    except ImportError:
+        return ()
+    return tuple(agents.available())
+
+
 def policy_names() -> tuple[str, ...]:
-    return BASELINE_NAMES + AGENT_NAMES
+    return BASELINE_NAMES + tuple(dict.fromkeys(AGENT_NAMES + _shipped_agents()))
 
 
 def make_policy(name_or_path: str, stage: StageParameters | None = None) -> Any:
@@ -30,7 +38,8 @@ def make_policy(name_or_path: str, stage: StageParameters | None = None) -> Any:
         from baselines.guidance import GuidancePolicy
 
         return GuidancePolicy(stage)
-    if name_or_path in AGENT_NAMES or name_or_path.endswith(".zip") or Path(name_or_path).exists():
+    if (name_or_path in AGENT_NAMES or name_or_path in _shipped_agents()
+            or name_or_path.endswith(".zip") or Path(name_or_path).exists()):
         try:
             import agents
         except ImportError as exc:

@@ -193,3 +193,13 @@ def test_resume_skips_a_truncated_checkpoint(tmp_path):
     bad.unlink()
     good.unlink()
     assert last_checkpoint(tmp_path) is None
+
+
+def test_lit_throttle_maps_the_whole_range_once_lit() -> None:
+    from agents.wrappers import lit_throttle, stay_lit
+
+    obs = np.zeros((4, 7), dtype=np.float32)
+    obs[2:, 3] = 0.6  # engine burning in rows 2, 3
+    acts = np.array([[-1.0], [0.5], [-1.0], [0.0]], dtype=np.float32)
+    np.testing.assert_allclose(lit_throttle(obs, acts)[:, 0], [-1.0, 0.5, 1e-6, 0.5])
+    np.testing.assert_allclose(stay_lit(obs, acts)[:, 0], [-1.0, 0.5, 1e-6, 1e-6])

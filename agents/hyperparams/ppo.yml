@@ -1,19 +1,19 @@
 SoftLanding-v0:
   n_envs: 8
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 6e6
   policy: 'MlpPolicy'
   n_steps: 1024
   batch_size: 256
   n_epochs: 10
   gamma: 0.999
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
   normalize: false
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
-  env_wrapper: agents.wrappers.StayLit
+  env_wrapper: agents.wrappers.LitThrottle
   callback:
     - agents.callbacks.InitialActionBias:
         bias: -1.0

@@ -1,6 +1,6 @@
 SoftLanding-v0:
   n_envs: 8
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 300000
@@ -16,6 +16,6 @@ SoftLanding-v0:
   callback:
     - agents.callbacks.InitialActionBias:
         bias: -2.5
-  env_wrapper: agents.wrappers.StayLit
+  env_wrapper: agents.wrappers.LitThrottle
   env_kwargs:
     dispersion_scale: 2.0
