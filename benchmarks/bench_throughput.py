@@ -262,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
         f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
         f"numba {'on' if softland_env.physics.HAVE_NUMBA else 'OFF'}"
     )
+    if hasattr(os, "getloadavg"):
+        machine += ", load average at start {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
     print(f"machine: {machine}{'  (quick)' if quick else ''}")
 
     # 1. single env
@@ -280,15 +282,23 @@ def main(argv: list[str] | None = None) -> int:
     # 2. vector envs
     print("\n2. vector envs (env steps/s = N x vector steps/s)")
     total = 250_000 if quick else 1_000_000
+    from softland_env.vector import PARALLEL_MIN_ENVS, use_parallel
+
     for n in (16, 256, 4096):
+        native_env = gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point")
         runners = {
-            "native": vector_env_runner(
-                gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point"), total
-            ),
+            "native": vector_env_runner(native_env, total),
             "cartpole": vector_env_runner(
                 gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point"), total
             ),
         }
+        if use_parallel(n):
+            # The default (parallel=None) times the serial and the threaded kernel now and then
+            # and uses the faster; the serial kernel alone, for comparison.
+            runners["serial"] = vector_env_runner(
+                gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point", parallel=False),
+                total,
+            )
         if not (n == 4096 and quick):
             # The Python loop over N envs is ~100x slower: fewer steps per round (its cost is
             # per env step, so missing the reset bursts hardly changes it).
@@ -297,7 +307,12 @@ def main(argv: list[str] | None = None) -> int:
             )
         rates = interleaved(runners, min_seconds)
         native, cartpole = rates["native"], rates["cartpole"]
-        report(Row("vector", f"SoftLanding native, N={n}", native, "steps/s"))
+        kernel = "threaded" if native_env.batch.parallel else "serial"
+        report(Row("vector", f"SoftLanding native, N={n}", native, "steps/s",
+                   f"{kernel} kernel (parallel=None)" if n >= PARALLEL_MIN_ENVS else ""))
+        if "serial" in rates:
+            report(Row("vector", f"SoftLanding native parallel=False, N={n}", rates["serial"],
+                       "steps/s", f"default = {native / rates['serial']:.2f}x"))
         report(Row("vector", f"CartPole native, N={n}", cartpole, "steps/s",
                    f"SoftLanding = {native / cartpole:.2f}x"))
         if "sync" in rates:

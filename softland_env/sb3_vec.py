@@ -43,8 +43,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from softland_env import transition as tr
-from softland_env.env import check_action_value
-from softland_env.vector import StageBatch
+from softland_env.vector import StageBatch, checked_actions
 
 
 class SoftLandingVecEnv(VecEnv):
@@ -56,12 +55,22 @@ class SoftLandingVecEnv(VecEnv):
         N, the number of envs.
     seed:
         if given, env ``i`` is seeded with ``seed + i`` at the first ``reset()``.
+    parallel:
+        step the rows over numba's threads (``True``), in one thread (``False``) or pick by N
+        (``None``, see :func:`softland_env.vector.use_parallel`); the results are identical.
     **env_kwargs:
         the keyword arguments of :class:`softland_env.env.SoftLandingEnv`, validated the same way.
     """
 
-    def __init__(self, num_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
-        self._batch = StageBatch(num_envs, **env_kwargs)
+    def __init__(
+        self,
+        num_envs: int = 1,
+        seed: int | None = None,
+        *,
+        parallel: bool | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        self._batch = StageBatch(num_envs, parallel=parallel, **env_kwargs)
         n = self._batch.num_envs
         template = self._batch.template
         super().__init__(n, template.observation_space, template.action_space)
@@ -115,7 +124,7 @@ class SoftLandingVecEnv(VecEnv):
             raise RuntimeError("step() called before reset(): call reset() first")
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        acts = check_action_value(self._actions, self.num_envs)
+        acts = checked_actions(self._actions, self.num_envs)
         self._actions = None
         n = self.num_envs
         batch = self._batch

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from softland_env.config import StageParameters
-from softland_env.physics import EV_LEVEL, EV_STOP, advance, njit, specific_force
+from softland_env.physics import EV_LEVEL, EV_STOP, HAVE_NUMBA, advance, njit, specific_force
 
 # State row.
 S_ALTITUDE = 0  # h [m]
@@ -282,3 +282,148 @@ def step_active(state, scenario, cfg, actions, active, obs, rewards, terminated,
             terminated[i] = te
             truncated[i] = tr
             observe(state[i], cfg, obs[i])
+
+
+# -- batched front-end kernels (vector env, SB3 VecEnv) --------------------------------------------
+
+# Stage values a reset needs (:func:`stage_vector`).
+G_INITIAL_ALTITUDE = 0
+G_INITIAL_SPEED = 1
+G_INITIAL_MASS = 2
+G_EXHAUST_VELOCITY = 3
+G_DRAG_AREA = 4  # cx * S / 2 at the design values
+G_GRAVITY = 5
+G_MIN_FLOW = 6
+G_MAX_FLOW = 7
+G_MAX_IGNITIONS = 8
+N_STAGE = 9
+
+
+def stage_vector(stage: StageParameters, max_ignitions: int) -> np.ndarray:
+    """The design values :func:`reset_rows_batch` starts an episode from (``G_*`` order)."""
+    out = np.empty(N_STAGE, dtype=np.float64)
+    out[G_INITIAL_ALTITUDE] = stage.initial_altitude
+    out[G_INITIAL_SPEED] = stage.initial_speed
+    out[G_INITIAL_MASS] = stage.initial_mass
+    out[G_EXHAUST_VELOCITY] = stage.exhaust_velocity
+    out[G_DRAG_AREA] = stage.drag_area
+    out[G_GRAVITY] = stage.gravity
+    out[G_MIN_FLOW] = stage.min_flow
+    out[G_MAX_FLOW] = stage.max_flow
+    out[G_MAX_IGNITIONS] = max_ignitions
+    return out
+
+
+@njit
+def reset_rows_batch(indices, values, drawn, sigma, stage, state, params, scenarios):
+    """:func:`initial_rows` for the rows ``indices``, in one call, with the same arithmetic.
+
+    Row ``j`` of ``values`` is, for ``drawn[j]``, the standard normals drawn for env
+    ``indices[j]``, in :data:`~softland_env.config.SCENARIO_KEYS` order over the variables whose
+    ``sigma[indices[j]]`` is not 0 (already truncated, as ``sample_scenarios`` draws them: the
+    scenario is ``z * sigma``, exactly 0 where sigma is 0); otherwise the scenario itself (5
+    relative deviations). Writes ``state``, ``params`` and ``scenarios`` rows ``indices``.
+    """
+    h0 = stage[G_INITIAL_ALTITUDE]
+    max_ign = stage[G_MAX_IGNITIONS]
+    for j in range(indices.shape[0]):
+        i = indices[j]
+        row = scenarios[i]
+        if drawn[j]:
+            p = 0
+            for k in range(5):
+                s = sigma[i, k]
+                if s == 0.0:
+                    row[k] = 0.0
+                else:
+                    row[k] = values[j, p] * s
+                    p += 1
+        else:
+            for k in range(5):
+                row[k] = values[j, k]
+        # StageParameters.episode_values, SCENARIO_KEYS = mass, speed, cx, density, beta
+        mass = stage[G_INITIAL_MASS] * (1.0 + row[0])
+        speed = stage[G_INITIAL_SPEED] * (1.0 + row[1])
+        beta = stage[G_EXHAUST_VELOCITY] * (1.0 + row[4])
+        drag = stage[G_DRAG_AREA] * (1.0 + row[2]) * (1.0 + row[3])
+        par = params[i]
+        par[P_EXHAUST_VELOCITY] = beta
+        par[P_DRAG_AREA] = drag
+        par[P_INITIAL_MASS] = mass
+        par[P_INITIAL_SPEED] = speed
+        st = state[i]
+        st[:] = 0.0
+        st[S_ALTITUDE] = h0
+        st[S_SPEED] = speed
+        st[S_MASS] = mass
+        st[S_IGNITIONS_LEFT] = max_ign
+        st[S_IGNITION_ALTITUDE] = -1.0
+        st[S_STOP_ALTITUDE] = -1.0
+        st[S_LANDING_SPEED] = -1.0
+        st[S_LANDING_BOUND] = reachable_landing_speed(
+            h0, speed, mass, 0.0, max_ign, beta, stage[G_GRAVITY], stage[G_MIN_FLOW],
+            stage[G_MAX_FLOW],
+        )
+        st[S_SPECIFIC_FORCE] = specific_force(h0, speed, mass, 0.0, beta, drag)
+
+
+if HAVE_NUMBA:
+    from numba import njit as _numba_njit
+    from numba import prange
+
+    def _inline_copy(func):
+        """``func`` compiled again from the same source, for numba to inline into its callers.
+
+        Same code and options (error model included), so the same results bit for bit; inlining
+        saves the call with exploded array arguments, ~20 ns of the ~90 ns of a vector env row.
+        """
+        return _numba_njit(inline="always", nogil=True, cache=False)(func.py_func)
+
+    _env_step_inline = _inline_copy(env_step)
+    _observe_inline = _inline_copy(observe)
+else:  # pragma: no cover - plain Python
+    prange = range
+    _env_step_inline = env_step
+    _observe_inline = observe
+
+
+@njit
+def step_rows(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
+    """:func:`step_batch`, with :func:`env_step` and :func:`observe` inlined: the same results.
+
+    What the vector env and the SB3 VecEnv step with (~30 % faster than :func:`step_batch`).
+    The observations are written in a second pass: that short, branch-light loop pipelines
+    across rows (~7 % of the time of a fused loop).
+    """
+    for i in range(state.shape[0]):
+        r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
+        rewards[i] = r
+        terminated[i] = te
+        truncated[i] = tr_
+    for i in range(state.shape[0]):
+        _observe_inline(state[i], cfg, obs[i])
+
+
+def _step_rows_parallel(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
+    for i in prange(state.shape[0]):
+        r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
+        rewards[i] = r
+        terminated[i] = te
+        truncated[i] = tr_
+        _observe_inline(state[i], cfg, obs[i])
+
+
+if HAVE_NUMBA:
+    #: :func:`step_rows` with the rows shared out over numba's threads (``prange``): rows are
+    #: independent, so the results are the serial kernel's, bit for bit. Compiled on first use.
+    step_rows_parallel = _numba_njit(parallel=True, nogil=True, cache=False)(_step_rows_parallel)
+else:  # pragma: no cover - plain Python: no threads to share out over
+    step_rows_parallel = step_rows
+
+
+@njit
+def observe_rows(state, cfg, indices, obs):
+    """:func:`observe` of the rows ``indices`` into the same rows of ``obs``."""
+    for j in range(indices.shape[0]):
+        i = indices[j]
+        _observe_inline(state[i], cfg, obs[i])

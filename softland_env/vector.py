@@ -13,8 +13,10 @@ same-step autoreset) are thin front ends over it.
 
 from __future__ import annotations
 
+import math
 import numbers
 import operator
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -27,11 +29,12 @@ from gymnasium.vector.utils import batch_space
 from softland_env import transition as tr
 from softland_env.config import (
     SCENARIO_KEYS,
-    sample_scenarios,
+    TRUNCATION_SIGMAS,
     validate_dispersion,
     validate_scenario,
 )
 from softland_env.env import SoftLandingEnv, check_action_value, episode_record
+from softland_env.physics import njit
 
 #: Attributes of the env's settings that are the same for every env of a batch.
 SHARED_ATTRIBUTES = (
@@ -88,17 +91,76 @@ def seed_list(seed: int | Sequence[int | None] | None, num_envs: int) -> list[in
     return out
 
 
+#: From this many envs on, ``parallel=None`` may step the rows over numba's threads (when numba runs
+#: with more than one thread): it times both kernels now and then and keeps the faster (see
+#: :meth:`StageBatch.step`); below it, always the serial kernel. On 2 idle cores the threaded
+#: kernel takes ~0.4x the serial time at N=4096, but with another process keeping a core busy
+#: (GNU OpenMP's threads then wait for their time slice) it took 10-20x longer.
+PARALLEL_MIN_ENVS = 1024
+
+#: With ``parallel=None``: calls of each kernel timed per probe, and calls from probe to probe.
+PROBE_CALLS = 5
+PROBE_EVERY = 5000
+
+
+def use_parallel(num_envs: int) -> bool:
+    """What ``parallel=None`` picks for ``num_envs`` envs: threads only where they pay off."""
+    if not tr.HAVE_NUMBA or num_envs < PARALLEL_MIN_ENVS:
+        return False
+    import numba
+
+    return numba.get_num_threads() > 1
+
+
+@njit
+def _copy_finite(src, out):
+    """``out[:] = src`` (as float64); False, with ``out`` partly written, at a NaN or infinity."""
+    for i in range(src.shape[0]):
+        x = src[i]
+        if not math.isfinite(x):
+            return False
+        out[i] = x
+    return True
+
+
+_FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def checked_actions(actions: Any, num_envs: int) -> np.ndarray:
+    """:func:`softland_env.env.check_action_value` for N actions, in one pass for float arrays.
+
+    A float32/float64 array of shape (N,) or (N, 1) with finite values is copied to float64 by
+    one compiled loop; anything else (and any bad value) goes through ``check_action_value``,
+    which returns or raises exactly as for the single env.
+    """
+    if (
+        type(actions) is np.ndarray
+        and actions.dtype in _FLOAT_DTYPES
+        and (actions.shape == (num_envs,) or actions.shape == (num_envs, 1))
+    ):
+        out = np.empty(num_envs, dtype=np.float64)
+        if _copy_finite(actions.reshape(num_envs), out):
+            return out
+    return check_action_value(actions, num_envs)
+
+
 class StageBatch:
     """N independent SoftLanding-v0 episodes held as row arrays.
 
-    What is per env and rare stays in Python (seeding, drawing a scenario, filling a row at reset,
-    each reset costs ~10 us); what happens every cycle is one call of
-    :func:`softland_env.transition.step_batch` over all rows.
+    What is per env and rare stays in Python (seeding, drawing a scenario's normals from the env's
+    generator, ~1 us per reset); filling the reset rows is one call of
+    :func:`softland_env.transition.reset_rows_batch`, and every cycle is one call of
+    :func:`softland_env.transition.step_rows` (or its threaded copy) over all rows: the single
+    env's :func:`~softland_env.transition.env_step` and ``observe``, compiled inline.
 
     Parameters
     ----------
     num_envs:
         N, the number of envs (rows).
+    parallel:
+        step the rows over numba's threads (``True``), in one thread (``False``), or pick by N
+        (``None``: threads from :data:`PARALLEL_MIN_ENVS` envs on, see :func:`use_parallel`). The
+        results are the same, bit for bit: rows are independent.
     env_kwargs:
         the keyword arguments of :class:`softland_env.env.SoftLandingEnv` (``stage``,
         ``dispersion``, ``dispersion_scale``, ``max_ignitions``, ``max_time``,
@@ -106,11 +168,20 @@ class StageBatch:
         one ``SoftLandingEnv`` (:attr:`template`), whose settings vector and spaces are then shared.
     """
 
-    def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
+    def __init__(self, num_envs: int, *, parallel: bool | None = None, **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if parallel is not None and not isinstance(parallel, (bool, np.bool_)):
+            raise ValueError(f"parallel must be True, False or None, got {parallel!r}")
         n = int(num_envs)
         self.num_envs = n
+        #: Whether :meth:`step` shares the rows out over numba's threads now (same results either
+        #: way). With ``parallel=None`` and a large N it follows the timings (see :meth:`step`).
+        self.parallel = bool(parallel) if parallel is not None else False
+        self._auto = parallel is None and use_parallel(n)
+        self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
+        self._step_calls = 0
+        self._probe_times: tuple[list[float], list[float]] = ([], [])
         # Building one single env validates every argument exactly as gym.make would.
         self.template = SoftLandingEnv(**env_kwargs)
         self.render_mode: str | None = self.template.render_mode
@@ -124,6 +195,12 @@ class StageBatch:
         #: Each env's scenario: relative deviations in SCENARIO_KEYS order.
         self.scenarios = np.zeros((n, len(SCENARIO_KEYS)), dtype=np.float64)
         self.sigma: list[dict[str, float]] = [dict(self.template.sigma) for _ in range(n)]
+        # The same sigmas as rows (SCENARIO_KEYS order) and how many normals a draw takes.
+        self._sigma_rows = np.tile(
+            np.array(_scenario_values(self.template.sigma), dtype=np.float64), (n, 1)
+        )
+        self._draw_counts = [int(np.count_nonzero(self._sigma_rows[0]))] * n
+        self._stage_vector = tr.stage_vector(self.stage, self.max_ignitions)
         self.soft_landing_speed = np.full(n, self.template.soft_landing_speed, dtype=np.float64)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.rng_seeds: list[int | None] = [None] * n
@@ -143,11 +220,39 @@ class StageBatch:
         """Advance every row by one cycle (``dt`` = 0.04 s); outputs are written in place.
 
         ``actions``: float64 of shape (N,), already checked (see ``check_action_value``).
+
+        With ``parallel=None`` and N >= :data:`PARALLEL_MIN_ENVS` (numba with several threads),
+        every :data:`PROBE_EVERY` calls the serial and the threaded kernel are timed in turns for
+        a few calls and the one with the lower median is used until the next probe: threads pay
+        off on an idle machine (~2.7x on 2 cores) but can cost many times the serial time when
+        another process keeps a core busy. Both give the same results, bit for bit.
         """
-        tr.step_batch(
-            self.state, self.params, self.cfg, np.ascontiguousarray(actions, dtype=np.float64),
-            obs, rewards, terminated, truncated,
-        )
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
+        if not self._auto:
+            self._step_kernel(
+                self.state, self.params, self.cfg, actions, obs, rewards, terminated, truncated
+            )
+            return
+        phase = self._step_calls % PROBE_EVERY
+        self._step_calls += 1
+        if phase >= 2 * PROBE_CALLS:
+            self._step_kernel(
+                self.state, self.params, self.cfg, actions, obs, rewards, terminated, truncated
+            )
+            return
+        threaded = phase % 2 == 1
+        kernel = tr.step_rows_parallel if threaded else tr.step_rows
+        t0 = time.perf_counter()
+        kernel(self.state, self.params, self.cfg, actions, obs, rewards, terminated, truncated)
+        elapsed = time.perf_counter() - t0
+        times = self._probe_times[int(threaded)]
+        if phase < 2:
+            times.clear()
+        times.append(elapsed)
+        if phase == 2 * PROBE_CALLS - 1:
+            serial, parallel = (sorted(t)[len(t) // 2] for t in self._probe_times)
+            self.parallel = parallel < serial
+            self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
 
     def rng(self, i: int) -> np.random.Generator:
         """Env ``i``'s generator, created unseeded on first use like ``gymnasium.Env.np_random``."""
@@ -166,46 +271,71 @@ class StageBatch:
         """Start a new episode in each row of ``indices``, as ``SoftLandingEnv.reset`` does.
 
         ``seeds[k]`` (if given and not None) reseeds env ``indices[k]`` first; ``scenarios[k]`` (if
-        given and not None) replays that scenario, else one is drawn from the env's generator with
-        :func:`softland_env.config.sample_scenarios`. Everything is validated before any row
-        changes.
+        given and not None) replays that scenario, else one is drawn from the env's generator as
+        :func:`softland_env.config.sample_scenarios` draws it. Everything is validated before any
+        row changes. The draws are made in Python, env by env (~1 us each); the rows are filled
+        by one call of :func:`softland_env.transition.reset_rows_batch`.
         """
-        indices = [int(i) for i in indices]
-        count = len(indices)
-        fixed: list[dict[str, float] | None] = [None] * count
+        index_array = np.asarray(indices, dtype=np.int64).reshape(-1)
+        count = len(index_array)
+        if count and (index_array.min() < 0 or index_array.max() >= self.num_envs):
+            # Python's indexing rules (negative from the end, IndexError beyond), as before.
+            index_array = np.arange(self.num_envs)[index_array]
+        fixed: list[dict[str, float] | None] | None = None
         if scenarios is not None:
             if len(scenarios) != count:
                 raise ValueError(f"expected {count} scenarios, got {len(scenarios)}")
             fixed = [None if s is None else validate_scenario(s) for s in scenarios]
-        new_rngs: list[tuple[np.random.Generator, int] | None] = [None] * count
+        new_rngs: list[tuple[np.random.Generator, int] | None] | None = None
         if seeds is not None:
             if len(seeds) != count:
                 raise ValueError(f"expected {count} seeds, got {len(seeds)}")
             new_rngs = [None if s is None else seeding.np_random(int(s)) for s in seeds]
-        state, params, stage, max_ign = self.state, self.params, self.stage, self.max_ignitions
-        rngs, sigma, rows = self.rngs, self.sigma, self.scenarios
-        for k, i in enumerate(indices):
-            if new_rngs[k] is not None:
+        # Python draws each env's normals from its own generator (what sample_scenarios draws,
+        # in the same order); one compiled call then fills every row (initial_rows' arithmetic).
+        values = np.zeros((count, len(SCENARIO_KEYS)), dtype=np.float64)
+        drawn = np.ones(count, dtype=np.bool_)
+        rngs, draw_counts = self.rngs, self._draw_counts
+        full = len(SCENARIO_KEYS)
+        for k, i in enumerate(index_array.tolist()):
+            if new_rngs is not None and new_rngs[k] is not None:
                 rngs[i], self.rng_seeds[i] = new_rngs[k]
-            scenario = fixed[k]
-            if scenario is None:
-                rng = rngs[i]
-                scenario = sample_scenarios(rng if rng is not None else self.rng(i), sigma[i])
-            tr.initial_rows(stage, scenario, max_ign, state[i], params[i])
-            rows[i] = _scenario_values(scenario)
-        self.initialized[indices] = True
+            if fixed is not None and fixed[k] is not None:
+                values[k] = _scenario_values(fixed[k])
+                drawn[k] = False
+                continue
+            rng = rngs[i]
+            if rng is None:
+                rng = self.rng(i)
+            m = draw_counts[i]
+            if m == full:
+                rng.standard_normal(out=values[k])
+            elif m:
+                rng.standard_normal(out=values[k, :m])
+        # Truncation at +-4 sigma by redrawing (rare: ~3e-4 per scenario): the accepted normals
+        # of sample_scenarios are the stream's draws with |z| <= 4, in order.
+        bad = np.flatnonzero((np.abs(values) > TRUNCATION_SIGMAS).any(axis=1) & drawn)
+        for k in bad.tolist():
+            i = int(index_array[k])
+            m = draw_counts[i]
+            kept = [z for z in values[k, :m] if abs(z) <= TRUNCATION_SIGMAS]
+            while len(kept) < m:
+                z = rngs[i].standard_normal()
+                if abs(z) <= TRUNCATION_SIGMAS:
+                    kept.append(z)
+            values[k, :m] = kept
+        tr.reset_rows_batch(
+            index_array, values, drawn, self._sigma_rows, self._stage_vector,
+            self.state, self.params, self.scenarios,
+        )
+        self.initialized[index_array] = True
 
     def observe(self, obs: np.ndarray, indices: Sequence[int] | np.ndarray | None = None) -> None:
         """Write the observations of ``indices`` (all rows if None) into ``obs`` (N, 7) float32."""
         if indices is None:
             tr.observe_batch(self.state, self.cfg, obs)
-        elif len(indices) <= 2:  # a compiled call per row is cheaper than gathering
-            for i in indices:
-                tr.observe(self.state[i], self.cfg, obs[i])
         else:
-            out = np.empty((len(indices), tr.N_OBS), dtype=np.float32)
-            tr.observe_batch(self.state[indices], self.cfg, out)
-            obs[indices] = out
+            tr.observe_rows(self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs)
 
     # -- records -------------------------------------------------------------------------------
 
@@ -295,6 +425,8 @@ class StageBatch:
             if not isinstance(value, Mapping) or set(value) != set(SCENARIO_KEYS):
                 raise ValueError(f"sigma must be a mapping of all of {list(SCENARIO_KEYS)}")
             self.sigma[i] = validate_dispersion(value, 1.0)
+            self._sigma_rows[i] = _scenario_values(self.sigma[i])
+            self._draw_counts[i] = int(np.count_nonzero(self._sigma_rows[i]))
         elif name == "soft_landing_speed":
             value = float(value)
             if not (np.isfinite(value) and value > 0):
@@ -411,6 +543,8 @@ class SoftLandingVectorEnv(VectorEnv):
       (all N actions are checked, those of envs being reset included).
     - ``render()`` draws env 0 only (``"rgb_array"``: an RGB array; ``"human"``: a window).
     - Returned arrays are fresh each call, never the env's internal buffers.
+    - ``parallel``: ``True`` steps the rows over numba's threads, ``False`` in one thread, ``None``
+      (default) picks threads for large N only (:func:`use_parallel`); results are identical.
     """
 
     metadata = {
@@ -419,8 +553,8 @@ class SoftLandingVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
-    def __init__(self, num_envs: int = 1, **env_kwargs: Any) -> None:
-        self._batch = StageBatch(num_envs, **env_kwargs)
+    def __init__(self, num_envs: int = 1, *, parallel: bool | None = None, **env_kwargs: Any) -> None:
+        self._batch = StageBatch(num_envs, parallel=parallel, **env_kwargs)
         self.num_envs = self._batch.num_envs
         self.render_mode = self._batch.render_mode
         self.single_observation_space: spaces.Box = self._batch.template.observation_space
@@ -504,7 +638,7 @@ class SoftLandingVectorEnv(VectorEnv):
         batch = self._batch
         if not self._ready:
             raise RuntimeError("step() called before reset() of every env: call reset() first")
-        acts = check_action_value(actions, self.num_envs)
+        acts = checked_actions(actions, self.num_envs)
         n = self.num_envs
         # Fresh outputs each step (np.empty costs ~nothing), so callers may keep them.
         obs = np.empty((n, tr.N_OBS), dtype=np.float32)
@@ -550,4 +684,6 @@ __all__ = [
     "SoftLandingVectorEnv",
     "StageBatch",
     "seed_list",
+    "use_parallel",
+    "PARALLEL_MIN_ENVS",
 ]

@@ -454,3 +454,189 @@ def test_observation_kernels_consistent():
     batch.observe(a)
     batch.observe(b, range(4))
     np.testing.assert_array_equal(a, b)
+
+
+# -- fast paths: batched resets, inlined and threaded step kernels ------------------------------
+
+
+def assert_bits_equal(a: np.ndarray, b: np.ndarray, msg: str = "") -> None:
+    """Equality of the bytes (so -0.0 != 0.0 and NaN payloads count)."""
+    assert a.dtype == b.dtype and a.shape == b.shape, msg
+    assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes(), msg
+
+
+def reference_reset(stage, max_ignitions, rng, sigma, scenario=None):
+    """One env's rows as SoftLandingEnv.reset builds them (sample_scenarios + initial_rows)."""
+    from softland_env.config import sample_scenarios
+
+    if scenario is None:
+        scenario = sample_scenarios(rng, sigma)
+    state = np.zeros(tr.N_STATE)
+    params = np.zeros(tr.N_PARAMS)
+    tr.initial_rows(stage, scenario, max_ignitions, state, params)
+    return state, params, scenario
+
+
+def test_batched_reset_equals_single_env_reset():
+    """reset_rows (normals drawn per env, rows filled by one kernel) == sample_scenarios +
+    initial_rows on each env's own generator: per-env sigmas with zeros, fixed scenarios, seeds,
+    and the redraw of a normal beyond 4 sigma."""
+    from gymnasium.utils import seeding
+
+    from softland_env.config import SCENARIO_KEYS, TRUNCATION_SIGMAS
+
+    # A seed whose first draws include one beyond 4 sigma (the redraw path).
+    truncated_seed = next(
+        s for s in range(200_000)
+        if (np.abs(seeding.np_random(s)[0].standard_normal(5)) > TRUNCATION_SIGMAS).any()
+    )
+    n = 12
+    kwargs = {"dispersion_scale": 3.0, "max_ignitions": 2, "stage": {"initial_speed": 150}}
+    batch = StageBatch(n, **kwargs)
+    batch.set_attr("sigma", {"mass": 0.0, "speed": 0.01, "cx": 0.0, "density": 0.02, "beta": 0.0}, 3)
+    batch.set_attr("sigma", dict.fromkeys(SCENARIO_KEYS, 0.0), 5)
+    seeds = [truncated_seed] + list(range(100, 100 + n - 1))
+    fixed = [None] * n
+    fixed[7] = {"mass": 0.03, "beta": -0.01}
+    refs = [seeding.np_random(s)[0] for s in seeds]
+    for round_ in range(4):
+        batch.reset_rows(
+            range(n), seeds=seeds if round_ == 0 else None, scenarios=fixed if round_ == 1 else None
+        )
+        for i in range(n):
+            scenario = fixed[i] if round_ == 1 else None
+            state, params, scen = reference_reset(
+                batch.stage, batch.max_ignitions, refs[i], batch.sigma[i], scenario
+            )
+            assert_bits_equal(batch.state[i], state, f"round {round_} env {i} state")
+            assert_bits_equal(batch.params[i], params, f"round {round_} env {i} params")
+            assert batch.scenario_dict(i) == {k: float(scen.get(k, 0.0)) for k in SCENARIO_KEYS}
+    # Partial resets (negative index as Python's) leave the other rows alone.
+    before = batch.state.copy()
+    batch.reset_rows([2, -1])
+    unchanged = [i for i in range(n) if i not in (2, n - 1)]
+    assert_bits_equal(batch.state[unchanged], before[unchanged])
+    for i in (2, n - 1):
+        state, _, _ = reference_reset(batch.stage, batch.max_ignitions, refs[i], batch.sigma[i])
+        assert_bits_equal(batch.state[i], state)
+    with pytest.raises(IndexError):
+        batch.reset_rows([n])
+
+
+def test_step_rows_equals_step_batch():
+    """The inlined kernel (and its threaded copy) == step_batch, bit for bit, through ignitions,
+    stops, burnouts, touchdowns and truncations."""
+    n = 64
+    kwargs = {"max_ignitions": 3, "max_time": 10.0, "stage": {"dry_mass": 18550.0}, "dispersion_scale": 3.0}
+    batch = StageBatch(n, **kwargs)
+    batch.reset_rows(range(n), seeds=list(range(n)))
+    rng = np.random.default_rng(0)
+    states = [batch.state.copy() for _ in range(3)]
+    kernels = (tr.step_batch, tr.step_rows, tr.step_rows_parallel)
+    finished = 0
+    for t in range(400):
+        # rows by thirds: random throttle, full throttle (stops in the air, relights, burns
+        # out), engine off (touchdown)
+        actions = rng.uniform(-1.0, 1.0, n)
+        actions[1::3] = 1.0
+        actions[2::3] = -1.0
+        outs = []
+        for kernel, state in zip(kernels, states):
+            out = (
+                np.empty((n, tr.N_OBS), np.float32), np.empty(n), np.empty(n, np.bool_),
+                np.empty(n, np.bool_),
+            )
+            kernel(state, batch.params, batch.cfg, actions, *out)
+            outs.append(out)
+        for out, state in zip(outs[1:], states[1:]):
+            assert_bits_equal(state, states[0], f"step {t}")
+            for a, b in zip(out, outs[0]):
+                assert_bits_equal(a, b, f"step {t}")
+        finished += int(outs[0][2].sum() + outs[0][3].sum())
+    assert finished > 0
+    # every path of a cycle was taken: touchdowns, stops in the air, burnouts, truncations
+    state = states[0]
+    assert (state[:, tr.S_LANDING_SPEED] >= 0).any() and (state[:, tr.S_STOP_ALTITUDE] > 0).any()
+    assert (state[:, tr.S_MASS] == batch.stage.dry_mass).any()
+    assert (state[:, tr.S_TIME] >= 10.0 - 1e-9).any()
+
+
+@pytest.mark.parametrize("front", ["gymnasium", "sb3"])
+def test_parallel_step_equals_serial(front, monkeypatch):
+    """parallel=True, False and None (auto, switching kernels every few steps) fly the same
+    episodes, bit for bit, over a few hundred steps with autoresets."""
+    import softland_env.vector as vector
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    monkeypatch.setattr(vector, "PARALLEL_MIN_ENVS", 1)  # auto mode at a test-sized N
+    monkeypatch.setattr(vector, "PROBE_EVERY", 16)  # and probes (both kernels) every 16 steps
+    n, kwargs = 37, {"max_time": 3.0, "max_ignitions": 2, "dispersion_scale": 2.0}
+    envs = {}
+    for parallel in (False, True, None):
+        if front == "gymnasium":
+            envs[parallel] = SoftLandingVectorEnv(n, parallel=parallel, **kwargs)
+        else:
+            envs[parallel] = SoftLandingVecEnv(n, seed=11, parallel=parallel, **kwargs)
+    assert not envs[False].batch.parallel and envs[True].batch.parallel
+    assert envs[None].batch._auto
+    def same(a: Any, b: Any, path: str) -> None:
+        if isinstance(a, (tuple, list)):
+            assert type(a) is type(b) and len(a) == len(b), path
+            for k, (x, y) in enumerate(zip(a, b)):
+                same(x, y, f"{path}[{k}]")
+        else:
+            assert_same(a, b, path)
+            if isinstance(a, np.ndarray):
+                assert_bits_equal(a, b, path)
+
+    first = {p: (e.reset(seed=11) if front == "gymnasium" else e.reset()) for p, e in envs.items()}
+    for p in (True, None):
+        same(first[p], first[False], "reset")
+    ends = 0
+    for t, actions in enumerate(random_actions(300, n, seed=12)):
+        if front == "gymnasium":
+            outs = {p: e.step(actions) for p, e in envs.items()}
+            ends += int(outs[False][2].sum() + outs[False][3].sum())
+        else:
+            outs = {p: e.step(actions) for p, e in envs.items()}
+            for out in outs.values():  # wall-clock stamps differ
+                for info in out[3]:
+                    info.get("episode", {}).pop("t", None)
+            ends += int(outs[False][2].sum())
+        for p in (True, None):
+            same(outs[p], outs[False], f"step {t} parallel={p}")
+            assert_bits_equal(envs[p].batch.state, envs[False].batch.state, f"step {t}")
+    assert ends >= n
+
+
+def test_parallel_argument():
+    from softland_env.vector import PARALLEL_MIN_ENVS, use_parallel
+
+    assert not use_parallel(PARALLEL_MIN_ENVS - 1)
+    assert not StageBatch(4).parallel and not StageBatch(4)._auto
+    assert StageBatch(4, parallel=True).parallel
+    envs = make_vec(2, parallel=True)
+    assert envs.batch.parallel
+    with pytest.raises(ValueError, match="parallel"):
+        StageBatch(4, parallel="yes")
+
+
+def test_checked_actions_equals_check_action_value():
+    from softland_env.env import check_action_value
+    from softland_env.vector import checked_actions
+
+    rng = np.random.default_rng(0)
+    for actions in (
+        rng.uniform(-2, 2, (5, 1)).astype(np.float32),
+        rng.uniform(-2, 2, 5),
+        [0, 1, -1, 2, 0],
+        rng.uniform(-2, 2, (5, 1))[::1, :],
+        np.asfortranarray(rng.uniform(-2, 2, (5, 1))),
+    ):
+        expected = check_action_value(actions, 5)
+        got = checked_actions(actions, 5)
+        assert got.dtype == np.float64 and got.shape == (5,)
+        assert_bits_equal(got, expected)
+    for bad in (np.array([0.0, np.nan, 0, 0, 0]), np.full((5, 1), np.inf, np.float32), np.zeros(4)):
+        with pytest.raises(ValueError):
+            checked_actions(bad, 5)
