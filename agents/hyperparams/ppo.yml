@@ -19,3 +19,4 @@ SoftLanding-v0:
         bias: -1.0
   env_kwargs:
     dispersion_scale: 2.0
+    fuel_penalty: 0.01

@@ -1,8 +1,8 @@
 SoftLanding-v0:
   n_envs: 8
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 6e6
   policy: 'MlpPolicy'
-  learning_rate: !!float 1e-3
+  learning_rate: lin_1e-3
   buffer_size: 300000
   batch_size: 256
   learning_starts: 5000
