@@ -327,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # 3. SB3
     if not args.skip_ppo:
-        print("\n3. SB3 PPO (MlpPolicy, CPU, 1 torch thread): training steps/s, total / rollout-only")
+        print("\n3. SB3 PPO (MlpPolicy, n_steps 2048/N, batch 256, n_epochs 4, CPU, 1 torch thread): training steps/s, total / rollout-only")
         from stable_baselines3.common.env_util import make_vec_env
 
         from softland_env.sb3_vec import SoftLandingVecEnv
