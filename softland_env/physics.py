@@ -219,39 +219,6 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
     return h, v, m, flow, elapsed, events, stop_altitude
 
 
-def simulate_trajectory(h, v, m, flow, duration, beta, drag_area, gravity, dry_mass, dt=0.04):
-    """Sample a constant-flow trajectory every ``dt`` until touchdown or ``duration`` [s].
-
-    Plain Python convenience for plots and design work; each cycle goes through :func:`advance`.
-    Returns a list of ``(t, h, v, m, flow)`` tuples.
-    """
-    t = 0.0
-    out = [(t, h, v, m, flow)]
-    while t < duration - 1e-12:
-        h, v, m, flow, elapsed, events, _stop = advance(
-            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
-        )
-        t += elapsed
-        out.append((t, h, v, m, flow))
-        if events & EV_LEVEL:
-            break
-    return out
-
-
-__all__ = [
-    "EV_BURNOUT",
-    "EV_LEVEL",
-    "EV_STOP",
-    "HAVE_NUMBA",
-    "RHO_COEFFS",
-    "acceleration",
-    "advance",
-    "air_density",
-    "locate",
-    "rk4",
-    "simulate_trajectory",
-    "specific_force",
-]
 
 
 @njit
@@ -287,3 +254,19 @@ def advance_triggered(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, tri
         h, v, m, flow_on, rest, beta, drag_area, gravity, dry_mass, 0.0, 1
     )
     return h, v, m, flow, t1 + t2, ev2, stop, t1
+
+
+__all__ = [
+    "EV_BURNOUT",
+    "EV_LEVEL",
+    "EV_STOP",
+    "HAVE_NUMBA",
+    "RHO_COEFFS",
+    "acceleration",
+    "advance",
+    "advance_triggered",
+    "air_density",
+    "locate",
+    "rk4",
+    "specific_force",
+]
