@@ -101,3 +101,30 @@ def test_substeps_agree():
     _f, i1 = _fly(env1, {"mass": 0.03}, 222, 0.9)
     _f, i4 = _fly(env4, {"mass": 0.03}, 222, 0.9)
     assert abs(i1["landing_speed"] - i4["landing_speed"]) < 1e-3
+
+
+def test_plain_python_path_gives_the_same_episode():
+    """Without numba (SOFTLAND_DISABLE_NUMBA=1) the same source runs as Python: same landing."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy as np\n"
+        "from softland_env.physics import HAVE_NUMBA\n"
+        "from softland_env.env import SoftLandingEnv\n"
+        "env = SoftLandingEnv(); obs, _ = env.reset(seed=5)\n"
+        "while True:\n"
+        "    obs, r, te, tr, info = env.step(np.array([-1.0 if obs[0] > 0.224 else 0.85]))\n"
+        "    if te or tr: break\n"
+        "print(json.dumps([HAVE_NUMBA, info['landing_speed'], info['fuel_used']]))\n"
+    )
+    out = {}
+    for flag in ("1", "0"):
+        env = dict(os.environ, SOFTLAND_DISABLE_NUMBA=flag)
+        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                             check=True)
+        out[flag] = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["1"][0] is False
+    np.testing.assert_allclose(out["1"][1:], out["0"][1:], rtol=1e-12, atol=1e-9)
