@@ -183,7 +183,7 @@ def write_outputs(
         f"Landing-speed CDF, test set, dispersion x{scale:g}", log_x=True,
     )
     paths["fuel"] = plots.plot_fuel_vs_soft(
-        [(f"{e.name} x{sc:g}", e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
+        [(e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
          for e in entries if e.kind != "reference" for sc in scales],
         out / "fuel_vs_soft.png", "Fuel versus soft landing (test set)",
     )

@@ -109,17 +109,29 @@ def plot_series(
 
 
 def plot_fuel_vs_soft(
-    points: Sequence[tuple[str, float, float]], path: str | Path, title: str
+    points: Sequence[tuple[str, float, float, float]], path: str | Path, title: str
 ) -> Path:
-    """One point per policy: (label, fuel / bound, P(Vk <= 2 m/s))."""
+    """One point per policy and dispersion: (policy, scale, fuel / bound, P(Vk <= 2 m/s)).
+
+    A colour per policy, a marker per dispersion scale, a legend rather than labels on the points
+    (the good policies sit on top of each other near P = 1).
+    """
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for label, ratio, p2 in points:
-        ax.scatter([ratio], [p2], s=40)
-        ax.annotate(label, (ratio, p2), textcoords="offset points", xytext=(5, 4), fontsize=8)
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    policies = list(dict.fromkeys(p[0] for p in points))
+    scales = sorted({p[1] for p in points})
+    markers = dict(zip(scales, ("o", "s", "^", "D", "v")))
+    colours = {name: f"C{i % 10}" for i, name in enumerate(policies)}
+    for name, scale, ratio, p2 in points:
+        ax.scatter([ratio], [p2], s=45, color=colours[name], marker=markers[scale], alpha=0.85)
+    for name in policies:
+        ax.scatter([], [], color=colours[name], marker="o", label=name)
+    for scale in scales:
+        ax.scatter([], [], color="grey", marker=markers[scale], label=f"dispersion x{scale:g}")
     ax.axvline(1.0, color="grey", ls=":", lw=1)
     ax.set_xlabel("mean fuel / perfect-knowledge bound")
     ax.set_ylabel("P(Vk <= 2 m/s)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, path)

@@ -20,3 +20,4 @@ SoftLanding-v0:
   env_kwargs:
     dispersion_scale: 2.0
     fuel_penalty: 0.01
+    bonus_speed_scale: 6.0
