@@ -248,27 +248,19 @@ def make_cfg(
 def initial_rows(
     stage: StageParameters, scenario: Mapping[str, float], max_ignitions: int, state, params
 ) -> None:
-    """Fill a state row and a scenario row for the start of an episode, in place."""
-    values = stage.episode_values(scenario)
-    params[P_EXHAUST_VELOCITY] = values["exhaust_velocity"]
-    params[P_DRAG_AREA] = values["drag_area"]
-    params[P_INITIAL_MASS] = values["initial_mass"]
-    params[P_INITIAL_SPEED] = values["initial_speed"]
-    state[:] = 0.0
-    state[S_ALTITUDE] = stage.initial_altitude
-    state[S_SPEED] = values["initial_speed"]
-    state[S_MASS] = values["initial_mass"]
-    state[S_IGNITIONS_LEFT] = max_ignitions
-    state[S_IGNITION_ALTITUDE] = -1.0
-    state[S_STOP_ALTITUDE] = -1.0
-    state[S_LANDING_SPEED] = -1.0
-    state[S_LANDING_BOUND] = reachable_landing_speed(
-        stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
-        max_ignitions, values["exhaust_velocity"], stage.gravity, stage.min_flow, stage.max_flow,
-    )
-    state[S_SPECIFIC_FORCE] = specific_force(
-        stage.initial_altitude, values["initial_speed"], values["initial_mass"], 0.0,
-        values["exhaust_velocity"], values["drag_area"],
+    """Fill a state row and a scenario row for the start of an episode, in place.
+
+    One row through :func:`reset_rows_batch`, so the single env, the harness and the vector env
+    start their episodes with the same code.
+    """
+    from softland_env.config import SCENARIO_KEYS, validate_scenario
+
+    s = validate_scenario(scenario)
+    values = np.array([[s[k] for k in SCENARIO_KEYS]], dtype=np.float64)
+    reset_rows_batch(
+        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)),
+        stage_vector(stage, max_ignitions), state.reshape(1, -1), params.reshape(1, -1),
+        np.empty((1, 5)),
     )
 
 
