@@ -128,11 +128,7 @@ class SoftLandingVecEnv(VecEnv):
         self._actions = None
         n = self.num_envs
         batch = self._batch
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
-        rewards = np.empty(n, dtype=np.float64)
-        terminated = np.empty(n, dtype=np.bool_)
-        truncated = np.empty(n, dtype=np.bool_)
-        batch.step(acts, obs, rewards, terminated, truncated)
+        obs, rewards, terminated, truncated = batch.step_fresh(acts)
         self._ep_return += rewards
         self._ep_length += 1
         dones = terminated | truncated

@@ -254,6 +254,21 @@ class StageBatch:
             self.parallel = parallel < serial
             self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
 
+    def step_fresh(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` into new output arrays ``(obs, rewards, terminated, truncated)``.
+
+        Fresh each call (``np.empty`` costs ~nothing), so callers may keep them.
+        """
+        n = self.num_envs
+        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
+        rewards = np.empty(n, dtype=np.float64)
+        terminated = np.empty(n, dtype=np.bool_)
+        truncated = np.empty(n, dtype=np.bool_)
+        self.step(actions, obs, rewards, terminated, truncated)
+        return obs, rewards, terminated, truncated
+
     def rng(self, i: int) -> np.random.Generator:
         """Env ``i``'s generator, created unseeded on first use like ``gymnasium.Env.np_random``."""
         rng = self.rngs[i]
@@ -640,13 +655,8 @@ class SoftLandingVectorEnv(VectorEnv):
             raise RuntimeError("step() called before reset() of every env: call reset() first")
         acts = checked_actions(actions, self.num_envs)
         n = self.num_envs
-        # Fresh outputs each step (np.empty costs ~nothing), so callers may keep them.
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
-        rewards = np.empty(n, dtype=np.float64)
-        terminated = np.empty(n, dtype=np.bool_)
-        truncated = np.empty(n, dtype=np.bool_)
         # Rows that finished last step are stepped too (cheap, at most a few) and overwritten below.
-        batch.step(acts, obs, rewards, terminated, truncated)
+        obs, rewards, terminated, truncated = batch.step_fresh(acts)
         infos: dict[str, Any] = {}
         if self._any_autoreset:
             indices = np.flatnonzero(self._autoreset)
