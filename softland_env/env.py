@@ -246,7 +246,7 @@ class SoftLandingEnv(gym.Env):
         else:
             scenario = sample_scenarios(self.np_random, self.sigma)
         self.scenario = scenario
-        tr.initial_rows(self.stage, scenario, self.max_ignitions, self._state, self._params)
+        tr.initial_rows(self._cfg, scenario, self._state, self._params)
         self._done = False
         if self.render_mode == "human":
             self.render()

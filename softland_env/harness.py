@@ -329,7 +329,7 @@ def evaluate(
     state = np.zeros((n, tr.N_STATE))
     params = np.zeros((n, tr.N_PARAMS))
     for i, row in enumerate(scenarios_to_dicts(scenarios)):
-        tr.initial_rows(env.stage, row, env.max_ignitions, state[i], params[i])
+        tr.initial_rows(cfg, row, state[i], params[i])
     obs = np.zeros((n, tr.N_OBS), dtype=np.float32)
     tr.observe_batch(state, cfg, obs)
     rewards = np.zeros(n)

@@ -59,7 +59,11 @@ C_INV_ALTITUDE_SCALE = 13
 C_INV_MAX_FLOW = 14
 C_INV_MAX_IGNITIONS = 15
 C_SHAPING = 16  # reward per m/s of reachable landing speed lost (potential-based shaping)
-N_CFG = 17
+C_INITIAL_SPEED = 17  # design values an episode starts from (the altitude is C_ALTITUDE_SCALE)
+C_INITIAL_MASS = 18
+C_EXHAUST_VELOCITY = 19
+C_DRAG_AREA = 20  # cx * S / 2
+N_CFG = 21
 
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
@@ -242,25 +246,26 @@ def make_cfg(
     cfg[C_INV_MAX_FLOW] = 1.0 / stage.max_flow
     cfg[C_INV_MAX_IGNITIONS] = 1.0 / max_ignitions
     cfg[C_SHAPING] = shaping_weight
+    cfg[C_INITIAL_SPEED] = stage.initial_speed
+    cfg[C_INITIAL_MASS] = stage.initial_mass
+    cfg[C_EXHAUST_VELOCITY] = stage.exhaust_velocity
+    cfg[C_DRAG_AREA] = stage.drag_area
     return cfg
 
 
-def initial_rows(
-    stage: StageParameters, scenario: Mapping[str, float], max_ignitions: int, state, params
-) -> None:
+def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state, params) -> None:
     """Fill a state row and a scenario row for the start of an episode, in place.
 
     One row through :func:`reset_rows_batch`, so the single env, the harness and the vector env
-    start their episodes with the same code.
+    start their episodes with the same code; ``cfg`` is the env's settings (:func:`make_cfg`).
     """
     from softland_env.config import SCENARIO_KEYS, validate_scenario
 
     s = validate_scenario(scenario)
     values = np.array([[s[k] for k in SCENARIO_KEYS]], dtype=np.float64)
     reset_rows_batch(
-        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)),
-        stage_vector(stage, max_ignitions), state.reshape(1, -1), params.reshape(1, -1),
-        np.empty((1, 5)),
+        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)), cfg,
+        state.reshape(1, -1), params.reshape(1, -1), np.empty((1, 5)),
     )
 
 
@@ -278,36 +283,10 @@ def step_active(state, scenario, cfg, actions, active, obs, rewards, terminated,
 
 # -- batched front-end kernels (vector env, SB3 VecEnv) --------------------------------------------
 
-# Stage values a reset needs (:func:`stage_vector`).
-G_INITIAL_ALTITUDE = 0
-G_INITIAL_SPEED = 1
-G_INITIAL_MASS = 2
-G_EXHAUST_VELOCITY = 3
-G_DRAG_AREA = 4  # cx * S / 2 at the design values
-G_GRAVITY = 5
-G_MIN_FLOW = 6
-G_MAX_FLOW = 7
-G_MAX_IGNITIONS = 8
-N_STAGE = 9
-
-
-def stage_vector(stage: StageParameters, max_ignitions: int) -> np.ndarray:
-    """The design values :func:`reset_rows_batch` starts an episode from (``G_*`` order)."""
-    out = np.empty(N_STAGE, dtype=np.float64)
-    out[G_INITIAL_ALTITUDE] = stage.initial_altitude
-    out[G_INITIAL_SPEED] = stage.initial_speed
-    out[G_INITIAL_MASS] = stage.initial_mass
-    out[G_EXHAUST_VELOCITY] = stage.exhaust_velocity
-    out[G_DRAG_AREA] = stage.drag_area
-    out[G_GRAVITY] = stage.gravity
-    out[G_MIN_FLOW] = stage.min_flow
-    out[G_MAX_FLOW] = stage.max_flow
-    out[G_MAX_IGNITIONS] = max_ignitions
-    return out
 
 
 @njit
-def reset_rows_batch(indices, values, drawn, sigma, stage, state, params, scenarios):
+def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenarios):
     """:func:`initial_rows` for the rows ``indices``, in one call, with the same arithmetic.
 
     Row ``j`` of ``values`` is, for ``drawn[j]``, the standard normals drawn for env
@@ -316,8 +295,8 @@ def reset_rows_batch(indices, values, drawn, sigma, stage, state, params, scenar
     scenario is ``z * sigma``, exactly 0 where sigma is 0); otherwise the scenario itself (5
     relative deviations). Writes ``state``, ``params`` and ``scenarios`` rows ``indices``.
     """
-    h0 = stage[G_INITIAL_ALTITUDE]
-    max_ign = stage[G_MAX_IGNITIONS]
+    h0 = cfg[C_ALTITUDE_SCALE]
+    max_ign = cfg[C_MAX_IGNITIONS]
     for j in range(indices.shape[0]):
         i = indices[j]
         row = scenarios[i]
@@ -334,10 +313,10 @@ def reset_rows_batch(indices, values, drawn, sigma, stage, state, params, scenar
             for k in range(5):
                 row[k] = values[j, k]
         # StageParameters.episode_values, SCENARIO_KEYS = mass, speed, cx, density, beta
-        mass = stage[G_INITIAL_MASS] * (1.0 + row[0])
-        speed = stage[G_INITIAL_SPEED] * (1.0 + row[1])
-        beta = stage[G_EXHAUST_VELOCITY] * (1.0 + row[4])
-        drag = stage[G_DRAG_AREA] * (1.0 + row[2]) * (1.0 + row[3])
+        mass = cfg[C_INITIAL_MASS] * (1.0 + row[0])
+        speed = cfg[C_INITIAL_SPEED] * (1.0 + row[1])
+        beta = cfg[C_EXHAUST_VELOCITY] * (1.0 + row[4])
+        drag = cfg[C_DRAG_AREA] * (1.0 + row[2]) * (1.0 + row[3])
         par = params[i]
         par[P_EXHAUST_VELOCITY] = beta
         par[P_DRAG_AREA] = drag
@@ -353,8 +332,8 @@ def reset_rows_batch(indices, values, drawn, sigma, stage, state, params, scenar
         st[S_STOP_ALTITUDE] = -1.0
         st[S_LANDING_SPEED] = -1.0
         st[S_LANDING_BOUND] = reachable_landing_speed(
-            h0, speed, mass, 0.0, max_ign, beta, stage[G_GRAVITY], stage[G_MIN_FLOW],
-            stage[G_MAX_FLOW],
+            h0, speed, mass, 0.0, max_ign, beta, cfg[C_GRAVITY], cfg[C_MIN_FLOW],
+            cfg[C_MAX_FLOW],
         )
         st[S_SPECIFIC_FORCE] = specific_force(h0, speed, mass, 0.0, beta, drag)
 

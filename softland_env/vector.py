@@ -200,7 +200,6 @@ class StageBatch:
             np.array(_scenario_values(self.template.sigma), dtype=np.float64), (n, 1)
         )
         self._draw_counts = [int(np.count_nonzero(self._sigma_rows[0]))] * n
-        self._stage_vector = tr.stage_vector(self.stage, self.max_ignitions)
         self.soft_landing_speed = np.full(n, self.template.soft_landing_speed, dtype=np.float64)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.rng_seeds: list[int | None] = [None] * n
@@ -340,7 +339,7 @@ class StageBatch:
                     kept.append(z)
             values[k, :m] = kept
         tr.reset_rows_batch(
-            index_array, values, drawn, self._sigma_rows, self._stage_vector,
+            index_array, values, drawn, self._sigma_rows, self.cfg,
             self.state, self.params, self.scenarios,
         )
         self.initialized[index_array] = True

@@ -473,7 +473,9 @@ def reference_reset(stage, max_ignitions, rng, sigma, scenario=None):
         scenario = sample_scenarios(rng, sigma)
     state = np.zeros(tr.N_STATE)
     params = np.zeros(tr.N_PARAMS)
-    tr.initial_rows(stage, scenario, max_ignitions, state, params)
+    cfg = tr.make_cfg(stage, max_time=60.0, max_ignitions=max_ignitions, fuel_penalty=0.0,
+                      soft_landing_bonus=0.0, bonus_speed_scale=1.0, impact_penalty=0.0)
+    tr.initial_rows(cfg, scenario, state, params)
     return state, params, scenario
 
 
