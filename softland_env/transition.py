@@ -1,7 +1,8 @@
 """One env transition (action -> flow -> physics -> reward, observation), shared by every env.
 
 The single env (:class:`softland_env.env.SoftLandingEnv`) calls :func:`env_step` and
-:func:`observe` on one state row; the vector env calls :func:`step_batch` on N rows. Both therefore
+:func:`observe` on one state row; the vector env calls :func:`step_rows` on N rows (the same
+functions, inlined) and the harness :func:`step_active`. All of them therefore
 run the same code, compiled by numba when it is installed.
 
 A state row is a float64 vector indexed by the ``S_*`` constants below, a scenario row holds the
@@ -200,17 +201,6 @@ def observe(state, cfg, out):
 
 
 @njit
-def step_batch(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
-    """:func:`env_step` and :func:`observe` over N rows, outputs written in place."""
-    for i in range(state.shape[0]):
-        r, te, tr = env_step(state[i], scenario[i], cfg, actions[i])
-        rewards[i] = r
-        terminated[i] = te
-        truncated[i] = tr
-        observe(state[i], cfg, obs[i])
-
-
-@njit
 def observe_batch(state, cfg, obs):
     for i in range(state.shape[0]):
         observe(state[i], cfg, obs[i])
@@ -271,7 +261,8 @@ def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state, params) 
 
 @njit
 def step_active(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
-    """:func:`step_batch` restricted to the rows where ``active`` is True (others untouched)."""
+    """:func:`env_step` and :func:`observe` on the rows where ``active`` is True (others untouched),
+    outputs written in place."""
     for i in range(state.shape[0]):
         if active[i]:
             r, te, tr = env_step(state[i], scenario[i], cfg, actions[i])
@@ -360,9 +351,9 @@ else:  # pragma: no cover - plain Python
 
 @njit
 def step_rows(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
-    """:func:`step_batch`, with :func:`env_step` and :func:`observe` inlined: the same results.
+    """:func:`env_step` and :func:`observe` over all N rows, inlined: :func:`step_active`'s results.
 
-    What the vector env and the SB3 VecEnv step with (~30 % faster than :func:`step_batch`).
+    What the vector env and the SB3 VecEnv step with (~30 % faster than the same loop without inlining).
     The observations are written in a second pass: that short, branch-light loop pipelines
     across rows (~7 % of the time of a fused loop).
     """

@@ -525,8 +525,9 @@ def test_batched_reset_equals_single_env_reset():
         batch.reset_rows([n])
 
 
-def test_step_rows_equals_step_batch():
-    """The inlined kernel (and its threaded copy) == step_batch, bit for bit, through ignitions,
+def test_step_rows_equals_step_active():
+    """The inlined kernel (and its threaded copy) == step_active on all rows (the harness's
+    kernel, env_step and observe not inlined), bit for bit, through ignitions,
     stops, burnouts, touchdowns and truncations."""
     n = 64
     kwargs = {"max_ignitions": 3, "max_time": 10.0, "stage": {"dry_mass": 18550.0}, "dispersion_scale": 3.0}
@@ -534,7 +535,12 @@ def test_step_rows_equals_step_batch():
     batch.reset_rows(range(n), seeds=list(range(n)))
     rng = np.random.default_rng(0)
     states = [batch.state.copy() for _ in range(3)]
-    kernels = (tr.step_batch, tr.step_rows, tr.step_rows_parallel)
+    all_rows = np.ones(n, dtype=np.bool_)
+
+    def reference(state, params, cfg, actions, *out):
+        tr.step_active(state, params, cfg, actions, all_rows, *out)
+
+    kernels = (reference, tr.step_rows, tr.step_rows_parallel)
     finished = 0
     for t in range(400):
         # rows by thirds: random throttle, full throttle (stops in the air, relights, burns
