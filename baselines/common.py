@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from softland_env import transition as tr
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 
 
 @dataclass
@@ -23,7 +23,7 @@ class Measurements:
     ignitions_left: np.ndarray  # fraction of max_ignitions
 
 
-def decode(obs: np.ndarray, stage: StageParameters) -> Measurements:
+def decode(obs: np.ndarray, stage: EnvParams) -> Measurements:
     o = np.asarray(obs, dtype=np.float64)
     return Measurements(
         altitude=o[:, 0] * stage.initial_altitude,
@@ -35,7 +35,7 @@ def decode(obs: np.ndarray, stage: StageParameters) -> Measurements:
     )
 
 
-def flow_to_action(flow: np.ndarray, lit: np.ndarray, stage: StageParameters) -> np.ndarray:
+def flow_to_action(flow: np.ndarray, lit: np.ndarray, stage: EnvParams) -> np.ndarray:
     """Env action for a wanted flow [kg/s] where ``lit``, engine off elsewhere.
 
     The throttle floor maps to a tiny positive action, never 0: 0 would shut the engine down.
@@ -66,8 +66,8 @@ class BaselinePolicy:
     name = "baseline"
     memory_size = 1
 
-    def __init__(self, stage: StageParameters | None = None) -> None:
-        self.stage = stage or StageParameters()
+    def __init__(self, stage: EnvParams | None = None) -> None:
+        self.stage = stage or EnvParams()
 
     def initial_memory(self, n: int) -> np.ndarray:
         return np.zeros((n, self.memory_size))

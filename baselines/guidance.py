@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 
 #: Tuned on the validation set (see docs/baselines.md for the sweep).
 DEFAULT_IGNITION_MARGIN = 0.93
@@ -37,7 +37,7 @@ class GuidancePolicy(BaselinePolicy):
     memory_size = 3  # lit flag, kappa (drag area per mass), mass at the kappa measurement
 
     def __init__(
-        self, stage: StageParameters | None = None, ignition_margin: float = DEFAULT_IGNITION_MARGIN
+        self, stage: EnvParams | None = None, ignition_margin: float = DEFAULT_IGNITION_MARGIN
     ) -> None:
         super().__init__(stage)
         if not (0.0 < ignition_margin <= 1.0):

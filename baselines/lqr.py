@@ -27,7 +27,7 @@ import numpy as np
 
 from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
 from baselines.programme import design_programme, design_trajectory, freefall_phase_curve
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 
 ALIGNMENTS = ("ignition", "clock")
 IGNITION_CORRECTIONS = ("phase", "none")
@@ -43,7 +43,7 @@ def riccati_closed_form(a: np.ndarray | float, b: np.ndarray | float):
     return p11, p12, p22
 
 
-def lqr_correction(h, v, mass, y1, y2, stage: StageParameters):
+def lqr_correction(h, v, mass, y1, y2, stage: EnvParams):
     """The study's flow correction du [kg/s] for deviations y1 [m], y2 [m/s] (arrays)."""
     a = -stage.drag_coefficient * air_density(h) * stage.reference_area * v / mass
     b = -stage.exhaust_velocity / mass
@@ -56,7 +56,7 @@ class LetovLQR:
 
     def __init__(
         self,
-        stage: StageParameters,
+        stage: EnvParams,
         grid: bool,
         alignment: str = "ignition",
         ignition_correction: str = "phase",
@@ -112,7 +112,7 @@ class LQRPolicy(BaselinePolicy):
 
     def __init__(
         self,
-        stage: StageParameters | None = None,
+        stage: EnvParams | None = None,
         alignment: str = "ignition",
         ignition_correction: str = "phase",
     ) -> None:
@@ -128,16 +128,25 @@ class LQRPolicy(BaselinePolicy):
     def act(self, m: Measurements, memory: np.ndarray) -> np.ndarray:
         dt = self.stage.dt
         lit_before = memory[:, 2] > 0
-        ignite = ~lit_before & (m.altitude <= self.law.trigger(m.altitude, m.speed))
+        # Each law is evaluated on the rows it applies to only (the same values element by
+        # element): before ignition the trigger, after it the flow correction.
+        ignite = np.zeros(lit_before.shape, dtype=bool)
+        unlit = np.flatnonzero(~lit_before)
+        if unlit.size:
+            h, v = m.altitude[unlit], m.speed[unlit]
+            ignite[unlit] = h <= self.law.trigger(h, v)
         lit = lit_before | ignite
         memory[ignite, 1] = 0.0
         if self.law.alignment == "ignition":
             tau = memory[:, 1] * dt
         else:
             tau = memory[:, 0] * dt - self.law.ignition_time
-        flow = np.where(
-            lit_before, self.law.flow(m.altitude, m.speed, m.fuel_used, tau), self.law.flow_ref
-        )
+        flow = np.full(lit_before.shape, float(self.law.flow_ref))
+        burning = np.flatnonzero(lit_before)
+        if burning.size:
+            flow[burning] = self.law.flow(
+                m.altitude[burning], m.speed[burning], m.fuel_used[burning], tau[burning]
+            )
         memory[:, 0] += 1.0
         memory[lit, 1] += 1.0
         memory[:, 2] = lit

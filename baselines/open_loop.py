@@ -6,7 +6,7 @@ import numpy as np
 
 from baselines.common import BaselinePolicy, Measurements, flow_to_action
 from baselines.programme import design_programme
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 
 
 class OpenLoopPolicy(BaselinePolicy):
@@ -16,13 +16,13 @@ class OpenLoopPolicy(BaselinePolicy):
     programme built on that grid (``DesignProgramme.grid_*``): ignition at the first cycle boundary
     at or below ``grid_trigger_altitude`` (midway between the two boundaries around the exact
     ignition of the nominal run), at ``grid_flow`` (re-shot so the nominal run lands at ~0 m/s).
-    The study's own trigger, located inside the cycle, is flown in ``baselines.reproduction``.
+    The study's own trigger, located inside the cycle, is flown in ``softland.reproduction``.
     """
 
     name = "open-loop"
     memory_size = 1  # 1 once lit
 
-    def __init__(self, stage: StageParameters | None = None) -> None:
+    def __init__(self, stage: EnvParams | None = None) -> None:
         super().__init__(stage)
         self.programme = design_programme(self.stage)
         self.trigger_altitude = self.programme.grid_trigger_altitude

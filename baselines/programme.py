@@ -1,17 +1,13 @@
-"""The study's bang-bang programme: design by shooting, flights with an altitude trigger, the bound.
+"""The study's bang-bang programme: design by shooting, flights with an altitude trigger.
 
 Everything here flies through :func:`softland_env.physics.advance` (and its altitude-triggered
-variant), so the design values, the reproduction of the study and the fuel bound share the physics
-of the env.
+variant), and shoots with the kernels of the fuel bound (:mod:`softland_env.bound`:
+``fly_programme``, ``shoot_trigger``), so the design values, the reproduction of the study and the
+fuel bound share the physics of the env.
 
-- :func:`fly_programme`: free fall, ignition the instant the altitude crosses a trigger (located
-  inside the cycle, as the study's altitude trigger), constant flow until touchdown or zero speed.
-- :func:`shoot_trigger`: the trigger altitude for which that flight touches down at zero speed
-  (bisection on a signed miss: + landing speed, - altitude where the stage stopped).
 - :func:`design_programme`: the nominal design (the study's ``h_on``, ``V_on``), both with the
   study's in-cycle trigger and on the env's 0.04 s grid.
-- :func:`fuel_bound`: per scenario, the minimum fuel of a zero-speed landing with the drawn
-  parameters known: full flow, ignition timed exactly.
+- :func:`fly_programme_batch`: the programme with the study's in-cycle trigger on every scenario.
 """
 
 from __future__ import annotations
@@ -21,105 +17,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from softland_env.config import SCENARIO_KEYS, StageParameters
+from softland_env.bound import MAX_CYCLES, fly_programme, physical_values, shoot_trigger
+from softland_env.params import EnvParams
 from softland_env.physics import EV_LEVEL, EV_STOP, advance, advance_triggered, njit
 
-_MAX_CYCLES = 5000
-
-
-@njit
-def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
-    """Fly the programme; returns ``(landing_speed, fuel_used, touchdown_time, stop_altitude,
-    ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground)."""
-    h, v, m, flow = h0, v0, m0, 0.0
-    t = 0.0
-    t_ign = -1.0
-    stop_altitude = -1.0
-    for _ in range(_MAX_CYCLES):
-        t_before = t
-        h, v, m, flow, elapsed, events, stop, t_lit = advance_triggered(
-            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger if t_ign < 0 else 0.0,
-            flow_on,
-        )
-        t += elapsed
-        if t_lit >= 0.0 and t_ign < 0:
-            t_ign = t_before + t_lit
-        if (events & EV_STOP) != 0 and stop_altitude < 0:
-            stop_altitude = stop
-        if (events & EV_LEVEL) != 0:
-            return v, m0 - m, t, stop_altitude, t_ign
-    return -1.0, m0 - m, t, stop_altitude, t_ign
-
-
-@njit
-def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
-    """Signed miss of the programme: + landing speed [m/s], or - altitude [m] where it stopped."""
-    vk, _fuel, _t, stop_altitude, _ti = fly_programme(
-        h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on
-    )
-    if stop_altitude > 0.0:
-        return -stop_altitude
-    return vk
-
-
-@njit
-def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi):
-    """Trigger altitude in [lo, hi] [m] giving a zero-speed touchdown (bisection to 1e-9 m).
-
-    The miss decreases as the trigger rises (earlier ignition), from a hard landing at ``lo`` to a
-    stop above ground at ``hi``.
-    """
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on) > 0.0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-9:
-            break
-    return 0.5 * (lo + hi)
-
-
-@njit
-def _bound_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow, out_trigger, out_fuel):
-    for i in range(v0.shape[0]):
-        trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
-                             1.0, h0 - 1e-6)
-        out_trigger[i] = trig
-        _vk, fuel, _t, _s, _ti = fly_programme(
-            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow
-        )
-        out_fuel[i] = fuel
-
-
-def scenario_arrays(stage: StageParameters, scenarios: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-scenario physical values from an (N, 5) array of deviations in SCENARIO_KEYS order."""
-    s = np.asarray(scenarios, dtype=np.float64).reshape(-1, len(SCENARIO_KEYS))
-    col = {k: s[:, i] for i, k in enumerate(SCENARIO_KEYS)}
-    return {
-        "initial_mass": stage.initial_mass * (1.0 + col["mass"]),
-        "initial_speed": stage.initial_speed * (1.0 + col["speed"]),
-        "exhaust_velocity": stage.exhaust_velocity * (1.0 + col["beta"]),
-        "drag_area": stage.drag_area * (1.0 + col["cx"]) * (1.0 + col["density"]),
-    }
-
-
-def fuel_bound(stage: StageParameters, scenarios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Perfect-knowledge fuel floor [kg] per scenario, and the exact full-flow ignition altitude [m].
-
-    Not a policy the env can run: the ignition is timed inside the cycle with the drawn parameters
-    known. Bang-bang at full flow is fuel-optimal (the study's Pontryagin argument), so no policy
-    that touches down at zero speed uses less fuel on the same scenario.
-    """
-    p = scenario_arrays(stage, scenarios)
-    n = p["initial_speed"].shape[0]
-    trig = np.empty(n)
-    fuel = np.empty(n)
-    _bound_batch(
-        stage.initial_altitude, p["initial_speed"], p["initial_mass"], p["exhaust_velocity"],
-        p["drag_area"], stage.gravity, stage.dry_mass, stage.dt, stage.max_flow, trig, fuel,
-    )
-    return fuel, trig
+_MAX_CYCLES = MAX_CYCLES
 
 
 @dataclass(frozen=True)
@@ -149,7 +51,7 @@ class DesignProgramme:
         return asdict(self)
 
 
-def _nominal_freefall(stage: StageParameters, cycles: int) -> list[tuple[float, float, float]]:
+def _nominal_freefall(stage: EnvParams, cycles: int) -> list[tuple[float, float, float]]:
     h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
     out = [(h, v, m)]
     for _ in range(cycles):
@@ -161,7 +63,7 @@ def _nominal_freefall(stage: StageParameters, cycles: int) -> list[tuple[float, 
     return out
 
 
-def _grid_landing(stage: StageParameters, start: tuple[float, float, float], flow: float):
+def _grid_landing(stage: EnvParams, start: tuple[float, float, float], flow: float):
     h, v, m = start
     m_start = m
     for _ in range(_MAX_CYCLES):
@@ -177,7 +79,7 @@ def _grid_landing(stage: StageParameters, start: tuple[float, float, float], flo
 
 
 @lru_cache(maxsize=16)
-def design_programme(stage: StageParameters = StageParameters(), flow: float | None = None) -> DesignProgramme:
+def design_programme(stage: EnvParams = EnvParams(), flow: float | None = None) -> DesignProgramme:
     """Shoot the nominal programme (cached per stage and flow)."""
     flow = stage.design_flow if flow is None else float(flow)
     g, dry, dt = stage.gravity, stage.dry_mass, stage.dt
@@ -219,7 +121,7 @@ def design_programme(stage: StageParameters = StageParameters(), flow: float | N
     )
 
 
-def design_trajectory(stage: StageParameters, programme: DesignProgramme, grid: bool, dt: float | None = None):
+def design_trajectory(stage: EnvParams, programme: DesignProgramme, grid: bool, dt: float | None = None):
     """The design trajectory after ignition: arrays ``tau`` [s since ignition], ``h*``, ``V*``, ``m*``.
 
     ``grid=True``: the env-grid programme sampled at the cycle boundaries; else the exact programme
@@ -251,7 +153,7 @@ def design_trajectory(stage: StageParameters, programme: DesignProgramme, grid: 
     return np.array(taus), np.array(hs), np.array(vs), np.array(ms)
 
 
-def freefall_phase_curve(stage: StageParameters, cycles: int = 400) -> tuple[np.ndarray, np.ndarray]:
+def freefall_phase_curve(stage: EnvParams, cycles: int = 400) -> tuple[np.ndarray, np.ndarray]:
     """The design free-fall speed as a function of altitude: arrays (h ascending, V*(h))."""
     ff = np.array(_nominal_freefall(stage, cycles))
     ff = ff[ff[:, 0] > 0]
@@ -272,18 +174,18 @@ def _programme_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger
         out_ign[i] = t_ign
 
 
-def fly_programme_batch(stage: StageParameters, scenarios: np.ndarray, trigger: float, flow: float):
+def fly_programme_batch(stage: EnvParams, scenarios: np.ndarray, trigger: float, flow: float):
     """The open-loop programme with the study's in-cycle altitude trigger, on every scenario.
 
     Returns per-scenario arrays: landing speed [m/s], fuel used [kg], touchdown time [s], altitude
     where the engine stopped above ground [m] (NaN if it did not) and ignition time [s].
     """
-    p = scenario_arrays(stage, scenarios)
-    n = p["initial_speed"].shape[0]
+    p = physical_values(stage, scenarios)
+    n = p.shape[0]
     outs = [np.empty(n) for _ in range(5)]
     _programme_batch(
-        stage.initial_altitude, p["initial_speed"], p["initial_mass"], p["exhaust_velocity"],
-        p["drag_area"], stage.gravity, stage.dry_mass, stage.dt, float(trigger), float(flow), *outs,
+        stage.initial_altitude, p[:, 1].copy(), p[:, 0].copy(), p[:, 2].copy(), p[:, 3].copy(),
+        stage.gravity, stage.dry_mass, stage.dt, float(trigger), float(flow), *outs,
     )
     vk, fuel, t, stop, t_ign = outs
     return {"landing_speed": vk, "fuel_used": fuel, "touchdown_time": t,
@@ -315,7 +217,7 @@ def advance_triggered_batch(h, v, m, flow, active, dt, beta, drag_area, gravity,
 STUDY_IGNITION_POINT = (488.0558, 183.82)
 
 
-def _burn_from(stage: StageParameters, h: float, v: float, m: float, flow: float, drag_area: float):
+def _burn_from(stage: EnvParams, h: float, v: float, m: float, flow: float, drag_area: float):
     """Constant-flow burn from a state: (landing speed [m/s], stop altitude [m] or -1)."""
     for _ in range(_MAX_CYCLES):
         h, v, m, f, _e, ev, stop = advance(h, v, m, flow, stage.dt, stage.exhaust_velocity,
@@ -327,7 +229,7 @@ def _burn_from(stage: StageParameters, h: float, v: float, m: float, flow: float
     raise RuntimeError("burn did not land")
 
 
-def _freefall_speed_at(stage: StageParameters, level: float, drag_area: float) -> float:
+def _freefall_speed_at(stage: EnvParams, level: float, drag_area: float) -> float:
     h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
     for _ in range(_MAX_CYCLES):
         h, v, m, _f, _e, ev, _s = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
@@ -337,7 +239,7 @@ def _freefall_speed_at(stage: StageParameters, level: float, drag_area: float) -
     raise RuntimeError("free fall did not reach the level")
 
 
-def printed_point_check(stage: StageParameters = StageParameters()) -> dict[str, float]:
+def printed_point_check(stage: EnvParams = EnvParams()) -> dict[str, float]:
     """How the study's printed ignition point fits the equations (see docs/reproduction.md)."""
     h_on, v_on = STUDY_IGNITION_POINT
     lo, hi = 1.0, 30.0  # S [m^2] whose free fall reaches h_on at exactly v_on

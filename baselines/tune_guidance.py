@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 
 from baselines.guidance import GuidancePolicy
-from baselines.programme import fuel_bound
-from softland_env.config import StageParameters
+from softland_env.bound import fuel_bound
 from softland_env.harness import evaluate, make_scenarios
+from softland_env.params import EnvParams
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -24,13 +24,15 @@ def main(argv: list[str] | None = None) -> None:
                         default=[0.85, 0.9, 0.93, 0.95, 0.97])
     parser.add_argument("--scales", type=float, nargs="+", default=[1.0, 3.0])
     args = parser.parse_args(argv)
+    params = EnvParams()  # the settings of the sweep: the policy, the runs and the bound use them
     print("| margin | dispersion | P(Vk<=2) | mean Vk [m/s] | max Vk [m/s] | fuel / bound |")
     print("|---|---|---|---|---|---|")
     for scale in args.scales:
         scenarios = make_scenarios(args.episodes, split="validation", dispersion_scale=scale)
-        bound, _ = fuel_bound(StageParameters(), scenarios)
+        bound, _ = fuel_bound(params, scenarios)
         for margin in args.margins:
-            s = evaluate(GuidancePolicy(ignition_margin=margin), scenarios, fuel_bound=bound).summary
+            policy = GuidancePolicy(params, ignition_margin=margin)
+            s = evaluate(policy, scenarios, stage=params, fuel_bound=bound).summary
             print(f"| {margin:g} | x{scale:g} | {100 * s['p_soft_2']:.1f} % | {s['mean']:.3f} | "
                   f"{s['max']:.2f} | {s['fuel_bound_ratio']:.4f} |")
 

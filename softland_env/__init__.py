@@ -15,11 +15,14 @@ from gymnasium.envs.registration import register, registry
 from softland_env.config import (
     SCENARIO_KEYS,
     STUDY_DISPERSION,
-    StageParameters,
     sample_scenarios,
     validate_scenario,
 )
 from softland_env.env import SOFT_LANDING_SPEED, SoftLandingEnv
+from softland_env.params import EnvParams
+
+#: The older name of :class:`EnvParams` (the same class).
+StageParameters = EnvParams
 
 __version__ = "0.1.0"
 
@@ -37,8 +40,9 @@ __all__ = [
     "SCENARIO_KEYS",
     "SOFT_LANDING_SPEED",
     "STUDY_DISPERSION",
+    "EnvParams",
     "SoftLandingEnv",
-    "StageParameters",
+    "EnvParams",
     "sample_scenarios",
     "validate_scenario",
 ]

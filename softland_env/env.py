@@ -11,50 +11,14 @@ import numpy as np
 from gymnasium import spaces
 
 from softland_env import transition as tr
-from softland_env.config import (
-    SCENARIO_KEYS,
-    StageParameters,
-    sample_scenarios,
-    validate_dispersion,
-    validate_scenario,
-)
+from softland_env.batch import check_action_value, episode_record, initial_rows
+from softland_env.config import SCENARIO_KEYS, sample_scenarios, validate_scenario
+from softland_env.params import EnvParams, make_params
+from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
 
-#: Landing speed [m/s] at or below which a touchdown counts as soft (``info["is_success"]``).
-SOFT_LANDING_SPEED = 2.0
-
-OBS_LOW = np.array([0.0, -0.01, 0.0, 0.0, 0.0, 0.0, 0.0], dtype=np.float32)
-OBS_HIGH = np.array([1.0, 3.0, 5.0, 1.0, 5.0, 1.0, 10.0], dtype=np.float32)
-
-
-def make_stage(stage: StageParameters | Mapping[str, float] | None) -> StageParameters:
-    """A :class:`StageParameters` from one, a mapping of overrides, or ``None`` (design values)."""
-    if isinstance(stage, StageParameters):
-        return stage
-    if stage is not None and not isinstance(stage, Mapping):
-        raise ValueError(f"stage must be a StageParameters or a mapping, got {type(stage).__name__}")
-    return StageParameters.from_overrides(stage)
-
-
-def check_action_value(action: Any, num: int | None = None) -> np.ndarray:
-    """Actions as a float64 array of shape ``(num,)`` (``()``-shaped for one env), finite.
-
-    Raises ``ValueError`` for a wrong shape or a NaN/infinite value, before anything is changed.
-    """
-    try:
-        arr = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be numeric, got {action!r}") from None
-    if num is None:
-        if arr.size != 1 or arr.ndim > 1:
-            raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
-        arr = arr.reshape(())
-    else:
-        if arr.shape not in ((num,), (num, 1)):
-            raise ValueError(f"actions must have shape ({num}, 1), got shape {arr.shape}")
-        arr = arr.reshape(num)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"action must be finite, got {action!r}")
-    return arr
+#: Landing speed [m/s] at or below which a touchdown counts as soft by default
+#: (``info["is_success"]``; the ``soft_landing_speed`` setting).
+SOFT_LANDING_SPEED = EnvParams().soft_landing_speed
 
 
 class SoftLandingEnv(gym.Env):
@@ -142,9 +106,27 @@ class SoftLandingEnv(gym.Env):
 
     ## Arguments
 
+    Every setting is a field of :class:`softland_env.params.EnvParams` (frozen, validated once;
+    a bad value raises ``ValueError`` naming the field). Pass one as ``params``, or its fields as
+    keyword arguments, or both (the keywords override): ``gym.make("SoftLanding-v0",
+    max_ignitions=2)``. ``stage`` (an ``EnvParams`` or a dict of overrides) is the older spelling.
+
     | argument             | default          | meaning                                             |
     |----------------------|------------------|-----------------------------------------------------|
-    | `stage`              | design values    | `StageParameters` or a dict overriding some of them |
+    | `params`             | `EnvParams()`    | all the settings at once                            |
+    | `gravity`            | 9.81             | g [m/s^2]                                           |
+    | `exhaust_velocity`   | 2766.0           | beta [m/s], thrust per unit fuel flow               |
+    | `drag_coefficient`   | 0.8              | cx [-]                                              |
+    | `reference_area`     | 10.75            | S [m^2] (Falcon 9 first stage)                      |
+    | `initial_altitude`   | 2000.0           | start of the leg [m]; also the altitude scale       |
+    | `initial_speed`      | 160.0            | downward speed at the start [m/s]                   |
+    | `initial_mass`       | 20000.0          | mass at the start [kg]                              |
+    | `dry_mass`           | 15000.0          | mass at which the engine starves [kg]               |
+    | `min_flow`           | 195.0            | fuel flow at 60 % throttle [kg/s]                   |
+    | `max_flow`           | 325.0            | fuel flow at 100 % throttle [kg/s]                  |
+    | `design_flow`        | 305.0            | flow of the study's design programme [kg/s]         |
+    | `dt`                 | 0.04             | control and measurement cycle [s]                   |
+    | `substeps`           | 1                | RK4 steps per cycle (events located regardless)     |
     | `dispersion`         | the study's      | dict of sigma per variable (relative)               |
     | `dispersion_scale`   | 1.0              | factor on all sigmas: 0 for none, 2 for robustness  |
     | `max_ignitions`      | 1                | how many times the engine can be lit                |
@@ -165,71 +147,53 @@ class SoftLandingEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial version.
+    - v0 (softland 0.1.0): initial version. During 0.1.0's development, before any release, the
+      reward gained the potential-based shaping term (``shaping_weight`` 0.1); nothing else of an
+      episode changed.
+    - v0 (softland 0.2.0): the same episodes, bit for bit (observations, rewards, infos); the
+      settings became one ``EnvParams`` object and every field a keyword argument of
+      ``gym.make``.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+    metadata = METADATA
 
     def __init__(
         self,
-        stage: StageParameters | Mapping[str, float] | None = None,
-        dispersion: Mapping[str, float] | None = None,
-        dispersion_scale: float = 1.0,
-        max_ignitions: int = 1,
-        max_time: float = 60.0,
-        soft_landing_speed: float = SOFT_LANDING_SPEED,
-        fuel_penalty: float = 1.0 / 500.0,
-        soft_landing_bonus: float = 10.0,
-        bonus_speed_scale: float = 2.0,
-        impact_penalty: float = 0.1,
-        shaping_weight: float = 0.1,
+        params: EnvParams | None = None,
+        *,
         render_mode: str | None = None,
+        stage: EnvParams | Mapping[str, Any] | None = None,
+        **settings: Any,
     ) -> None:
-        self.stage = make_stage(stage)
-        self.sigma = validate_dispersion(dispersion, dispersion_scale)
-        if not (isinstance(max_ignitions, (int, np.integer)) and max_ignitions >= 1):
-            raise ValueError(f"max_ignitions must be an integer >= 1, got {max_ignitions!r}")
-        for name, value in (
-            ("max_time", max_time),
-            ("soft_landing_speed", soft_landing_speed),
-            ("bonus_speed_scale", bonus_speed_scale),
-        ):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        for name, value in (
-            ("fuel_penalty", fuel_penalty),
-            ("soft_landing_bonus", soft_landing_bonus),
-            ("impact_penalty", impact_penalty),
-            ("shaping_weight", shaping_weight),
-        ):
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
-        self.max_ignitions = int(max_ignitions)
-        self.max_time = float(max_time)
-        self.soft_landing_speed = float(soft_landing_speed)
-        self.render_mode = render_mode
-        self._cfg = tr.make_cfg(
-            self.stage,
-            max_time=self.max_time,
-            max_ignitions=self.max_ignitions,
-            fuel_penalty=fuel_penalty,
-            soft_landing_bonus=soft_landing_bonus,
-            bonus_speed_scale=bonus_speed_scale,
-            impact_penalty=impact_penalty,
-            shaping_weight=shaping_weight,
-        )
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        #: Every setting, validated (:class:`softland_env.params.EnvParams`).
+        self.params = make_params(params, stage=stage, **settings)
+        self.render_mode = check_render_mode(render_mode)
+        self._cfg = self.params.kernel_vector()
+        self.action_space = action_space()
+        self.observation_space = observation_space()
         self._state = np.zeros(tr.N_STATE, dtype=np.float64)
-        self._params = np.zeros(tr.N_PARAMS, dtype=np.float64)
+        self._physical = np.zeros(tr.N_PARAMS, dtype=np.float64)
         self.scenario: dict[str, float] = {k: 0.0 for k in SCENARIO_KEYS}
         self._done = True
-        self._renderer = None
+        self._renderer: Any = None
+        #: Per-env values a vector wrapper's ``set_attr`` may change: the effective sigma of each
+        #: relative deviation (read at the next reset) and the success threshold [m/s] (read at the
+        #: next episode end).
+        self.sigma: dict[str, float] = self.params.sigma
+        self.soft_landing_speed: float = self.params.soft_landing_speed
+
+    # Read-only views of the settings, under the names older code used.
+    @property
+    def stage(self) -> EnvParams:
+        return self.params
+
+    @property
+    def max_ignitions(self) -> int:
+        return self.params.max_ignitions
+
+    @property
+    def max_time(self) -> float:
+        return self.params.max_time
 
     # -- Gymnasium API -------------------------------------------------------------------------
 
@@ -246,7 +210,7 @@ class SoftLandingEnv(gym.Env):
         else:
             scenario = sample_scenarios(self.np_random, self.sigma)
         self.scenario = scenario
-        tr.initial_rows(self._cfg, scenario, self._state, self._params)
+        initial_rows(self._cfg, scenario, self._state, self._physical)
         self._done = False
         if self.render_mode == "human":
             self.render()
@@ -256,7 +220,7 @@ class SoftLandingEnv(gym.Env):
         if self._done:
             raise RuntimeError("step() called on a finished episode: call reset() first")
         value = float(check_action_value(action))
-        reward, terminated, truncated = tr.env_step(self._state, self._params, self._cfg, value)
+        reward, terminated, truncated = tr.env_step(self._state, self._physical, self._cfg, value)
         obs = self._observation()
         info: dict[str, Any] = {}
         if terminated or truncated:
@@ -298,23 +262,5 @@ class SoftLandingEnv(gym.Env):
         return episode_record(self._state, self.scenario, self.soft_landing_speed)
 
 
-def episode_record(
-    state: np.ndarray, scenario: Mapping[str, float], soft_landing_speed: float
-) -> dict[str, Any]:
-    """The ``info`` of an episode's last step, from its final state row."""
-    landed = state[tr.S_LANDING_SPEED] >= 0.0
-    landing_speed = float(state[tr.S_LANDING_SPEED]) if landed else float("nan")
-    stop_altitude = float(state[tr.S_STOP_ALTITUDE])
-    return {
-        "landing_speed": landing_speed,
-        "fuel_used": float(state[tr.S_FUEL_USED]),
-        "touchdown_time": float(state[tr.S_TIME]) if landed else float("nan"),
-        "is_success": bool(landed and landing_speed <= soft_landing_speed),
-        "engine_stopped_above_ground": bool(stop_altitude > 0.0),
-        "stop_altitude": stop_altitude if stop_altitude >= 0.0 else float("nan"),
-        "ignition_altitude": (
-            float(state[tr.S_IGNITION_ALTITUDE]) if state[tr.S_IGNITION_ALTITUDE] >= 0 else float("nan")
-        ),
-        "burn_time": float(state[tr.S_BURN_TIME]),
-        "scenario": dict(scenario),
-    }
+
+__all__ = ["SOFT_LANDING_SPEED", "SoftLandingEnv", "episode_record"]

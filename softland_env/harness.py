@@ -1,8 +1,8 @@
 """The Monte Carlo evaluation harness: fixed scenario sets, batched evaluation, the study's statistics.
 
-Every policy in the project is scored here, on the same seeded scenarios, through the env's own
-transition kernel (:func:`softland_env.transition.step_active`): all scenarios advance together as
-one batch, one policy call per 0.04 s cycle.
+Every policy in the project is scored here, on the same seeded scenarios, through the batch that
+the vector envs step (:class:`softland_env.batch.StageBatch`, with a mask of the episodes still
+flying): all scenarios advance together, one policy call per 0.04 s cycle.
 
 A policy can be
 
@@ -18,7 +18,6 @@ import csv
 import json
 import math
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,14 +26,15 @@ from typing import Any
 import numpy as np
 
 from softland_env import transition as tr
+from softland_env.batch import StageBatch, checked_actions
 from softland_env.config import (
     SCENARIO_KEYS,
-    StageParameters,
-    sample_scenarios,
+    truncated_normals,
     validate_dispersion,
     validate_scenario,
 )
-from softland_env.env import SOFT_LANDING_SPEED, SoftLandingEnv
+from softland_env.io import atomic_write
+from softland_env.params import EnvParams, make_params
 
 #: Seeds of the two fixed scenario sets. The leaderboard scores on ``test``; training-time
 #: evaluation and tuning of baselines use ``validation`` only.
@@ -65,11 +65,15 @@ def make_scenarios(
             raise ValueError(f"split must be one of {sorted(SPLIT_SEEDS)}, got {split!r}")
         seed = SPLIT_SEEDS[split]
     sigma = validate_dispersion(dispersion, dispersion_scale)
-    # draw at unit scale so the sequence of draws does not depend on the scale
-    unit = {k: (1.0 if sigma[k] > 0 else 0.0) for k in SCENARIO_KEYS}
+    # Unit normals drawn variable by variable, scenario by scenario (sample_scenarios' order), so
+    # the sequence of draws does not depend on the scale.
+    keys = [j for j, k in enumerate(SCENARIO_KEYS) if sigma[k] > 0]
     rng = np.random.default_rng(seed)
-    draws = sample_scenarios(rng, unit, int(n))
-    return np.array([[d[k] * sigma[k] for k in SCENARIO_KEYS] for d in draws], dtype=np.float64)
+    z = truncated_normals(rng, int(n) * len(keys)).reshape(int(n), len(keys))
+    out = np.zeros((int(n), len(SCENARIO_KEYS)), dtype=np.float64)
+    for col, j in enumerate(keys):
+        out[:, j] = z[:, col] * sigma[SCENARIO_KEYS[j]]
+    return out
 
 
 def scenarios_to_dicts(scenarios: np.ndarray) -> list[dict[str, float]]:
@@ -209,18 +213,6 @@ def as_policy(policy: Any) -> Any:
 
 # -- evaluation ----------------------------------------------------------------------------------
 
-RECORD_FIELDS = (
-    "landing_speed",
-    "fuel_used",
-    "touchdown_time",
-    "engine_stopped_above_ground",
-    "stop_altitude",
-    "ignition_altitude",
-    "burn_time",
-    "truncated",
-)
-
-
 @dataclass
 class EvaluationResult:
     """Per-episode records (arrays, one entry per scenario) and their summary."""
@@ -265,31 +257,16 @@ def _plain(x: Any) -> Any:
     return float(x)
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], mode: str = "w") -> None:
-    """Write a file through a temporary in the same folder and rename it: all or nothing."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode, **({"newline": ""} if "b" not in mode else {})) as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def evaluate(
     policy: Any,
     scenarios: np.ndarray | Sequence[Mapping[str, float]] | None = None,
     *,
-    stage: StageParameters | Mapping[str, float] | None = None,
+    params: EnvParams | None = None,
+    stage: EnvParams | Mapping[str, Any] | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
     deterministic: bool = True,
     fuel_bound: np.ndarray | None = None,
     progress: bool = False,
-    soft_landing_speed: float = SOFT_LANDING_SPEED,
 ) -> EvaluationResult:
     """Fly ``policy`` on every scenario through the env's 0.04 s cycle, all as one batch.
 
@@ -299,14 +276,15 @@ def evaluate(
         see the module docstring.
     scenarios:
         (N, 5) array or a list of scenario dicts; default: the 1000-scenario test set.
-    stage, env_kwargs:
-        the env's stage parameters and other constructor arguments (``max_ignitions``,
-        ``max_time``, ...), as for ``gymnasium.make("SoftLanding-v0", ...)``.
+    params, stage, env_kwargs:
+        the env's settings: an :class:`~softland_env.params.EnvParams`, and/or overrides of its
+        fields (``env_kwargs={"max_ignitions": 2}``), as for ``gymnasium.make("SoftLanding-v0",
+        ...)``. The dispersion settings do not apply: the scenarios are given.
     fuel_bound:
-        per-scenario fuel floor [kg] (``baselines.programme.fuel_bound``); adds
+        per-scenario fuel floor [kg] (:func:`softland_env.bound.fuel_bound`); adds
         ``fuel_bound_ratio`` to the summary.
     progress:
-        show a progress bar over the cycles.
+        show a progress bar over the episodes.
     """
     if scenarios is None:
         scenarios = make_scenarios()
@@ -319,19 +297,16 @@ def evaluate(
             f"{list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; got shape "
             f"{scenarios.shape}"
         )
-    kwargs = dict(env_kwargs or {})
-    if stage is not None:
-        kwargs["stage"] = stage
-    kwargs.setdefault("soft_landing_speed", soft_landing_speed)
-    env = SoftLandingEnv(**kwargs)  # validates the arguments and builds the settings vector
-    cfg = env._cfg
+    for j, key in enumerate(SCENARIO_KEYS):
+        column = scenarios[:, j]
+        if not np.all(np.isfinite(column)) or np.any(column <= -1.0):
+            raise ValueError(f"scenario[{key!r}] must be finite and > -1 in every row")
+    settings = make_params(params, stage=stage, **dict(env_kwargs or {}))
     n = scenarios.shape[0]
-    state = np.zeros((n, tr.N_STATE))
-    params = np.zeros((n, tr.N_PARAMS))
-    for i, row in enumerate(scenarios_to_dicts(scenarios)):
-        tr.initial_rows(cfg, row, state[i], params[i])
+    batch = StageBatch(n, settings)
+    batch.reset_scenarios(scenarios)
     obs = np.zeros((n, tr.N_OBS), dtype=np.float32)
-    tr.observe_batch(state, cfg, obs)
+    batch.observe(obs)
     rewards = np.zeros(n)
     terminated = np.zeros(n, dtype=np.bool_)
     truncated = np.zeros(n, dtype=np.bool_)
@@ -340,7 +315,7 @@ def evaluate(
     pol = as_policy(policy)
     policy_state = None
     episode_start = np.ones(n, dtype=bool)
-    max_steps = int(math.ceil(env.max_time / env.stage.dt)) + 2
+    max_steps = int(math.ceil(settings.max_time / settings.dt)) + 2
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -351,17 +326,8 @@ def evaluate(
             obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
         )
         episode_start = np.zeros(n, dtype=bool)
-        acts = np.asarray(actions, dtype=np.float64)
-        if acts.shape not in ((n,), (n, 1)):
-            raise ValueError(
-                f"policy returned actions of shape {acts.shape} for {n} observations; "
-                f"expected ({n}, 1) or ({n},)"
-            )
-        acts = acts.reshape(n)
-        if not np.all(np.isfinite(acts[active])):
-            raise ValueError("policy returned a NaN or infinite action")
-        acts = np.clip(acts, -1.0, 1.0)
-        tr.step_active(state, params, cfg, acts, active, obs, rewards, terminated, truncated)
+        acts = checked_actions(actions, n, active, source="policy")
+        batch.step(acts, obs, rewards, terminated, truncated, active)
         episode_return[active] += rewards[active]
         finished = active & (terminated | truncated)
         if finished.any():
@@ -372,17 +338,16 @@ def evaluate(
             break
     if bar is not None:
         bar.close()
-    landed = state[:, tr.S_LANDING_SPEED] >= 0
-    stop = state[:, tr.S_STOP_ALTITUDE]
-    ign = state[:, tr.S_IGNITION_ALTITUDE]
+    rec = batch.records()
+    landed = np.isfinite(rec["landing_speed"])
     records = {
-        "landing_speed": np.where(landed, state[:, tr.S_LANDING_SPEED], np.nan),
-        "fuel_used": state[:, tr.S_FUEL_USED].copy(),
-        "touchdown_time": np.where(landed, state[:, tr.S_TIME], np.nan),
-        "engine_stopped_above_ground": stop > 0,
-        "stop_altitude": np.where(stop >= 0, stop, np.nan),
-        "ignition_altitude": np.where(ign >= 0, ign, np.nan),
-        "burn_time": state[:, tr.S_BURN_TIME].copy(),
+        "landing_speed": rec["landing_speed"],
+        "fuel_used": rec["fuel_used"],
+        "touchdown_time": rec["touchdown_time"],
+        "engine_stopped_above_ground": rec["engine_stopped_above_ground"],
+        "stop_altitude": rec["stop_altitude"],
+        "ignition_altitude": rec["ignition_altitude"],
+        "burn_time": rec["burn_time"],
         "truncated": ~landed,
         "episode_return": episode_return,
     }
@@ -390,6 +355,5 @@ def evaluate(
         records["fuel_bound"] = np.asarray(fuel_bound, dtype=np.float64)
     summary = summarize(records["landing_speed"], records["fuel_used"], fuel_bound)
     summary["return_mean"] = float(episode_return.mean())
-    meta = {"episodes": n, "env_kwargs": {k: v for k, v in kwargs.items() if k != "stage"},
-            "stage": env.stage.as_dict()}
+    meta = {"episodes": n, "params": settings.as_dict()}
     return EvaluationResult(records=records, scenarios=scenarios, summary=summary, meta=meta)

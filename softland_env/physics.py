@@ -38,23 +38,7 @@ as plain Python otherwise: the same source serves both, so the results agree to 
 
 from __future__ import annotations
 
-import os
-
-try:  # numba is an optional accelerator: the same source runs as plain Python without it.
-    if os.environ.get("SOFTLAND_DISABLE_NUMBA", "") not in ("", "0"):
-        raise ImportError("disabled by SOFTLAND_DISABLE_NUMBA")
-    from numba import njit as _numba_njit
-
-    def njit(func):  # noqa: D103 - thin alias with the project's options
-        return _numba_njit(cache=False, nogil=True)(func)
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised in a subprocess test
-
-    def njit(func):  # noqa: D103
-        return func
-
-    HAVE_NUMBA = False
+from softland_env._jit import HAVE_NUMBA, njit, njit_parallel
 
 # The study's air-density polynomial, rho(h) = R0 + R1 k + R2 k^2 + R3 k^3 [kg/m^3], k = h / 1000 m.
 RHO_COEFFS = (1.22235514, -0.11422776, 0.00368329, -0.404e-3)
@@ -261,6 +245,8 @@ __all__ = [
     "EV_LEVEL",
     "EV_STOP",
     "HAVE_NUMBA",
+    "njit",
+    "njit_parallel",
     "RHO_COEFFS",
     "acceleration",
     "advance",

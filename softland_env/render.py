@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from softland_env import transition as tr
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 
 WIDTH, HEIGHT = 360, 480
 GROUND = 440  # pixel row of the pad
@@ -34,7 +34,7 @@ def _text(img: np.ndarray, x: int, y: int, text: str, color, scale: int = 3) -> 
 class Renderer:
     """Draws the stage, its flame, the ground, and altitude/speed gauges with read-outs."""
 
-    def __init__(self, stage: StageParameters, human: bool = False) -> None:
+    def __init__(self, stage: EnvParams, human: bool = False) -> None:
         self.stage = stage
         self.human = human
         self._screen = None

@@ -1,7 +1,7 @@
 """A native Stable-Baselines3 ``VecEnv`` for SoftLanding-v0 (SB3 cannot take a Gymnasium VectorEnv).
 
 :class:`SoftLandingVecEnv` steps all N stages with one compiled call, like
-:class:`softland_env.vector.SoftLandingVectorEnv`, over the same :class:`~softland_env.vector.StageBatch`
+:class:`softland_env.vector.SoftLandingVectorEnv`, over the same :class:`~softland_env.batch.StageBatch`
 rows, but with SB3's conventions:
 
 - same-step autoreset: when an env finishes, the returned observation is already the first one of
@@ -43,7 +43,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from softland_env import transition as tr
-from softland_env.vector import StageBatch, checked_actions
+from softland_env.batch import StageBatch, checked_actions
+from softland_env.params import EnvParams
 
 
 class SoftLandingVecEnv(VecEnv):
@@ -57,9 +58,12 @@ class SoftLandingVecEnv(VecEnv):
         if given, env ``i`` is seeded with ``seed + i`` at the first ``reset()``.
     parallel:
         step the rows over numba's threads (``True``), in one thread (``False``) or pick by N
-        (``None``, see :func:`softland_env.vector.use_parallel`); the results are identical.
-    **env_kwargs:
-        the keyword arguments of :class:`softland_env.env.SoftLandingEnv`, validated the same way.
+        (``None``, see :func:`softland_env.batch.use_parallel`); the results are identical.
+    params, **settings:
+        the settings (:class:`~softland_env.params.EnvParams` and/or its fields as keywords), as
+        for :class:`softland_env.env.SoftLandingEnv`.
+    render_mode:
+        ``"rgb_array"`` for ``get_images`` / ``render``, or None.
     """
 
     def __init__(
@@ -67,13 +71,16 @@ class SoftLandingVecEnv(VecEnv):
         num_envs: int = 1,
         seed: int | None = None,
         *,
+        params: EnvParams | None = None,
         parallel: bool | None = None,
-        **env_kwargs: Any,
+        render_mode: str | None = None,
+        **settings: Any,
     ) -> None:
-        self._batch = StageBatch(num_envs, parallel=parallel, **env_kwargs)
+        self._batch = StageBatch(
+            num_envs, params, parallel=parallel, render_mode=render_mode, **settings
+        )
         n = self._batch.num_envs
-        template = self._batch.template
-        super().__init__(n, template.observation_space, template.action_space)
+        super().__init__(n, self._batch.observation_space, self._batch.action_space)
         self._actions: np.ndarray | None = None
         self._ready = False
         # Monitor-style episode statistics, per env.

@@ -1,9 +1,10 @@
 """One env transition (action -> flow -> physics -> reward, observation), shared by every env.
 
 The single env (:class:`softland_env.env.SoftLandingEnv`) calls :func:`env_step` and
-:func:`observe` on one state row; the vector env calls :func:`step_rows` on N rows (the same
-functions, inlined) and the harness :func:`step_active`. All of them therefore
-run the same code, compiled by numba when it is installed.
+:func:`observe` on one state row; every batched front end (the vector env, the SB3 VecEnv and the
+harness, all through :class:`softland_env.batch.StageBatch`) calls :func:`step_rows` on N rows
+(the same functions, inlined), with a mask of the rows still flying. All of them therefore run the
+same code, compiled by numba when it is installed.
 
 A state row is a float64 vector indexed by the ``S_*`` constants below, a scenario row holds the
 episode's drawn physical values (``P_*``) and ``cfg`` holds the env's settings (``C_*``).
@@ -12,12 +13,19 @@ episode's drawn physical values (``P_*``) and ``cfg`` holds the env's settings (
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 
 import numpy as np
 
-from softland_env.config import StageParameters
-from softland_env.physics import EV_LEVEL, EV_STOP, HAVE_NUMBA, advance, njit, specific_force
+from softland_env.params import N_CFG, slot
+from softland_env.physics import (
+    EV_LEVEL,
+    EV_STOP,
+    HAVE_NUMBA,
+    advance,
+    njit,
+    njit_parallel,
+    specific_force,
+)
 
 # State row.
 S_ALTITUDE = 0  # h [m]
@@ -42,29 +50,28 @@ P_INITIAL_MASS = 2  # [kg]
 P_INITIAL_SPEED = 3  # [m/s]
 N_PARAMS = 4
 
-# Settings.
-C_GRAVITY = 0
-C_DT = 1
-C_MIN_FLOW = 2
-C_MAX_FLOW = 3
-C_DRY_MASS = 4
-C_SUBSTEPS = 5
-C_MAX_TIME = 6
-C_FUEL_PENALTY = 7  # reward per kg of fuel burned (subtracted)
-C_SOFT_BONUS = 8  # reward at a zero-speed touchdown
-C_BONUS_SPEED_SCALE = 9  # [m/s], the bonus decays as exp(-v / scale)
-C_IMPACT_PENALTY = 10  # reward per m/s of landing speed (subtracted)
-C_ALTITUDE_SCALE = 11  # [m], observation scale of the altitude
-C_MAX_IGNITIONS = 12
-C_INV_ALTITUDE_SCALE = 13
-C_INV_MAX_FLOW = 14
-C_INV_MAX_IGNITIONS = 15
-C_SHAPING = 16  # reward per m/s of reachable landing speed lost (potential-based shaping)
-C_INITIAL_SPEED = 17  # design values an episode starts from (the altitude is C_ALTITUDE_SCALE)
-C_INITIAL_MASS = 18
-C_EXHAUST_VELOCITY = 19
-C_DRAG_AREA = 20  # cx * S / 2
-N_CFG = 21
+# Settings: slots of EnvParams.kernel_vector(), generated from the fields of EnvParams.
+C_GRAVITY = slot("gravity")
+C_DT = slot("dt")
+C_MIN_FLOW = slot("min_flow")
+C_MAX_FLOW = slot("max_flow")
+C_DRY_MASS = slot("dry_mass")
+C_SUBSTEPS = slot("substeps")
+C_MAX_TIME = slot("max_time")
+C_FUEL_PENALTY = slot("fuel_penalty")
+C_SOFT_BONUS = slot("soft_landing_bonus")
+C_BONUS_SPEED_SCALE = slot("bonus_speed_scale")
+C_IMPACT_PENALTY = slot("impact_penalty")
+C_ALTITUDE_SCALE = slot("initial_altitude")
+C_MAX_IGNITIONS = slot("max_ignitions")
+C_INV_ALTITUDE_SCALE = slot("inv_altitude_scale")
+C_INV_MAX_FLOW = slot("inv_max_flow")
+C_INV_MAX_IGNITIONS = slot("inv_max_ignitions")
+C_SHAPING = slot("shaping_weight")
+C_INITIAL_SPEED = slot("initial_speed")
+C_INITIAL_MASS = slot("initial_mass")
+C_EXHAUST_VELOCITY = slot("exhaust_velocity")
+C_DRAG_AREA = slot("drag_area")
 
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
@@ -109,6 +116,30 @@ def reachable_landing_speed(h, v, m, flow, ignitions_left, beta, gravity, min_fl
         if a_required < a_min:
             return math.sqrt(2.0 * gravity * max(h - v * v / (2.0 * a_min), 0.0))
     return 0.0
+
+
+@njit
+def episode_values(cfg, scenario):
+    """The one mapping from a scenario (relative deviations, SCENARIO_KEYS order: mass, speed, cx,
+    density, beta) to an episode's physical values: ``(initial_mass [kg], initial_speed [m/s],
+    exhaust_velocity [m/s], drag_area [m^2])``."""
+    mass = cfg[C_INITIAL_MASS] * (1.0 + scenario[0])
+    speed = cfg[C_INITIAL_SPEED] * (1.0 + scenario[1])
+    beta = cfg[C_EXHAUST_VELOCITY] * (1.0 + scenario[4])
+    drag = cfg[C_DRAG_AREA] * (1.0 + scenario[2]) * (1.0 + scenario[3])
+    return mass, speed, beta, drag
+
+
+@njit
+def episode_values_batch(cfg, scenarios, out):
+    """:func:`episode_values` of each row of ``scenarios`` (N, 5) into ``out`` (N, 4), columns
+    initial_mass, initial_speed, exhaust_velocity, drag_area."""
+    for i in range(scenarios.shape[0]):
+        mass, speed, beta, drag = episode_values(cfg, scenarios[i])
+        out[i, 0] = mass
+        out[i, 1] = speed
+        out[i, 2] = beta
+        out[i, 3] = drag
 
 
 @njit
@@ -206,72 +237,6 @@ def observe_batch(state, cfg, obs):
         observe(state[i], cfg, obs[i])
 
 
-def make_cfg(
-    stage: StageParameters,
-    *,
-    max_time: float,
-    max_ignitions: int,
-    fuel_penalty: float,
-    soft_landing_bonus: float,
-    bonus_speed_scale: float,
-    impact_penalty: float,
-    shaping_weight: float = 0.0,
-) -> np.ndarray:
-    """The settings vector of an env."""
-    cfg = np.zeros(N_CFG, dtype=np.float64)
-    cfg[C_GRAVITY] = stage.gravity
-    cfg[C_DT] = stage.dt
-    cfg[C_MIN_FLOW] = stage.min_flow
-    cfg[C_MAX_FLOW] = stage.max_flow
-    cfg[C_DRY_MASS] = stage.dry_mass
-    cfg[C_SUBSTEPS] = stage.substeps
-    cfg[C_MAX_TIME] = max_time
-    cfg[C_FUEL_PENALTY] = fuel_penalty
-    cfg[C_SOFT_BONUS] = soft_landing_bonus
-    cfg[C_BONUS_SPEED_SCALE] = bonus_speed_scale
-    cfg[C_IMPACT_PENALTY] = impact_penalty
-    cfg[C_ALTITUDE_SCALE] = stage.initial_altitude
-    cfg[C_MAX_IGNITIONS] = max_ignitions
-    cfg[C_INV_ALTITUDE_SCALE] = 1.0 / stage.initial_altitude
-    cfg[C_INV_MAX_FLOW] = 1.0 / stage.max_flow
-    cfg[C_INV_MAX_IGNITIONS] = 1.0 / max_ignitions
-    cfg[C_SHAPING] = shaping_weight
-    cfg[C_INITIAL_SPEED] = stage.initial_speed
-    cfg[C_INITIAL_MASS] = stage.initial_mass
-    cfg[C_EXHAUST_VELOCITY] = stage.exhaust_velocity
-    cfg[C_DRAG_AREA] = stage.drag_area
-    return cfg
-
-
-def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state, params) -> None:
-    """Fill a state row and a scenario row for the start of an episode, in place.
-
-    One row through :func:`reset_rows_batch`, so the single env, the harness and the vector env
-    start their episodes with the same code; ``cfg`` is the env's settings (:func:`make_cfg`).
-    """
-    from softland_env.config import SCENARIO_KEYS, validate_scenario
-
-    s = validate_scenario(scenario)
-    values = np.array([[s[k] for k in SCENARIO_KEYS]], dtype=np.float64)
-    reset_rows_batch(
-        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)), cfg,
-        state.reshape(1, -1), params.reshape(1, -1), np.empty((1, 5)),
-    )
-
-
-@njit
-def step_active(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
-    """:func:`env_step` and :func:`observe` on the rows where ``active`` is True (others untouched),
-    outputs written in place."""
-    for i in range(state.shape[0]):
-        if active[i]:
-            r, te, tr = env_step(state[i], scenario[i], cfg, actions[i])
-            rewards[i] = r
-            terminated[i] = te
-            truncated[i] = tr
-            observe(state[i], cfg, obs[i])
-
-
 # -- batched front-end kernels (vector env, SB3 VecEnv) --------------------------------------------
 
 
@@ -303,11 +268,7 @@ def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenario
         else:
             for k in range(5):
                 row[k] = values[j, k]
-        # StageParameters.episode_values, SCENARIO_KEYS = mass, speed, cx, density, beta
-        mass = cfg[C_INITIAL_MASS] * (1.0 + row[0])
-        speed = cfg[C_INITIAL_SPEED] * (1.0 + row[1])
-        beta = cfg[C_EXHAUST_VELOCITY] * (1.0 + row[4])
-        drag = cfg[C_DRAG_AREA] * (1.0 + row[2]) * (1.0 + row[3])
+        mass, speed, beta, drag = episode_values(cfg, row)
         par = params[i]
         par[P_EXHAUST_VELOCITY] = beta
         par[P_DRAG_AREA] = drag
@@ -338,6 +299,7 @@ if HAVE_NUMBA:
 
         Same code and options (error model included), so the same results bit for bit; inlining
         saves the call with exploded array arguments, ~20 ns of the ~90 ns of a vector env row.
+        Never cached by itself: it only exists inside its (cached) callers.
         """
         return _numba_njit(inline="always", nogil=True, cache=False)(func.py_func)
 
@@ -350,35 +312,39 @@ else:  # pragma: no cover - plain Python
 
 
 @njit
-def step_rows(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
-    """:func:`env_step` and :func:`observe` over all N rows, inlined: :func:`step_active`'s results.
+def step_rows(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
+    """:func:`env_step` and :func:`observe` on the rows where ``active`` is True, inlined; the other
+    rows and their outputs are left untouched.
 
-    What the vector env and the SB3 VecEnv step with (~30 % faster than the same loop without inlining).
-    The observations are written in a second pass: that short, branch-light loop pipelines
-    across rows (~7 % of the time of a fused loop).
+    What every batched front end steps with (the vector env, the SB3 VecEnv, the harness). Inlining
+    is ~30 % faster than calling; the observations are written in a second pass, whose short,
+    branch-light loop pipelines across rows (~7 % of the time of a fused loop).
     """
     for i in range(state.shape[0]):
-        r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
-        rewards[i] = r
-        terminated[i] = te
-        truncated[i] = tr_
+        if active[i]:
+            r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
+            rewards[i] = r
+            terminated[i] = te
+            truncated[i] = tr_
     for i in range(state.shape[0]):
-        _observe_inline(state[i], cfg, obs[i])
+        if active[i]:
+            _observe_inline(state[i], cfg, obs[i])
 
 
-def _step_rows_parallel(state, scenario, cfg, actions, obs, rewards, terminated, truncated):
+def _step_rows_parallel(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
     for i in prange(state.shape[0]):
-        r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
-        rewards[i] = r
-        terminated[i] = te
-        truncated[i] = tr_
-        _observe_inline(state[i], cfg, obs[i])
+        if active[i]:
+            r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
+            rewards[i] = r
+            terminated[i] = te
+            truncated[i] = tr_
+            _observe_inline(state[i], cfg, obs[i])
 
 
 if HAVE_NUMBA:
     #: :func:`step_rows` with the rows shared out over numba's threads (``prange``): rows are
     #: independent, so the results are the serial kernel's, bit for bit. Compiled on first use.
-    step_rows_parallel = _numba_njit(parallel=True, nogil=True, cache=False)(_step_rows_parallel)
+    step_rows_parallel = njit_parallel(_step_rows_parallel)
 else:  # pragma: no cover - plain Python: no threads to share out over
     step_rows_parallel = step_rows
 

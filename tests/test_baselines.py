@@ -9,9 +9,9 @@ from scipy.linalg import solve_continuous_are
 from baselines.guidance import GuidancePolicy
 from baselines.lqr import LQRPolicy, riccati_closed_form
 from baselines.open_loop import OpenLoopPolicy
-from baselines.programme import fuel_bound
-from softland_env.cli import main
-from softland_env.config import StageParameters
+from softland_env.bound import fuel_bound
+from softland.cli import main
+from softland_env.params import EnvParams
 from softland_env.harness import evaluate, make_scenarios
 
 
@@ -35,7 +35,7 @@ def test_guidance_beats_lqr_and_open_loop():
 
 
 def test_no_soft_lander_beats_the_fuel_bound():
-    stage = StageParameters()
+    stage = EnvParams()
     for scale in (1.0, 3.0):
         sc = make_scenarios(200, dispersion_scale=scale)
         bound, _ = fuel_bound(stage, sc)

@@ -9,7 +9,7 @@ import scipy.stats as st
 from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
 from baselines.programme import design_programme, fly_programme_batch
-from softland_env.config import StageParameters
+from softland_env.params import EnvParams
 from softland_env.harness import (
     bootstrap_mean_interval,
     evaluate,
@@ -115,8 +115,8 @@ def test_scenario_file(tmp_path):
 
 
 def test_open_loop_nominal_lands_softly():
-    prog = design_programme(StageParameters())
-    r = fly_programme_batch(StageParameters(), np.zeros((1, 5)), prog.ignition_altitude, prog.flow)
+    prog = design_programme(EnvParams())
+    r = fly_programme_batch(EnvParams(), np.zeros((1, 5)), prog.ignition_altitude, prog.flow)
     assert r["landing_speed"][0] < 0.5 and not r["stop_altitude"][0] > 1e-6
     grid = evaluate(OpenLoopPolicy(), np.zeros((1, 5))).records["landing_speed"][0]
     assert grid < 0.5
@@ -126,7 +126,7 @@ def test_open_loop_nominal_lands_softly():
 
 def test_case1_reproduces_the_study():
     """1000 scenarios, in-cycle trigger: within 1 m/s of the study's mean 17.47 and sigma 9.61."""
-    stage = StageParameters()
+    stage = EnvParams()
     prog = design_programme(stage)
     r = fly_programme_batch(stage, make_scenarios(1000), prog.ignition_altitude, prog.flow)
     m = moments(r["landing_speed"])

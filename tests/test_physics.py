@@ -34,7 +34,7 @@ def _fly(env, scenario, ign_cycle, action):
 def test_matches_solve_ivp(ign_cycle, action, scenario):
     env = SoftLandingEnv()
     flows, info = _fly(env, scenario, ign_cycle, action)
-    p = env._params
+    p = env._physical
     vk, fuel, t, stopped = reference_episode(
         flows, 2000.0, p[tr.P_INITIAL_SPEED], p[tr.P_INITIAL_MASS], p[tr.P_EXHAUST_VELOCITY],
         p[tr.P_DRAG_AREA],

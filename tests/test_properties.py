@@ -21,7 +21,8 @@ from softland_env.config import (
     TRUNCATION_SIGMAS,
     validate_scenario,
 )
-from softland_env.env import SoftLandingEnv, check_action_value
+from softland_env.batch import check_action_value
+from softland_env.env import SoftLandingEnv
 
 MAX_FLOW = 325.0  # kg/s at 100 % throttle
 #: 5x the study's dispersion at its truncation: |deviation| <= 5 * 4 sigma (0.25, beta 0.05).

@@ -28,10 +28,11 @@ from reference import reference_episode
 import softland_env  # noqa: F401 - registers SoftLanding-v0
 from baselines.guidance import GuidancePolicy
 from softland_env import transition as tr
-from softland_env.cli import main
+from softland.cli import main
 from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, TRUNCATION_SIGMAS
 from softland_env.env import SoftLandingEnv
-from softland_env.harness import EvaluationResult, atomic_write, evaluate, make_scenarios
+from softland_env.harness import EvaluationResult, evaluate, make_scenarios
+from softland_env.io import atomic_write
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "SoftLanding-v0"
@@ -47,7 +48,7 @@ CORNERS = np.array([
 def _cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     """The CLI in a fresh interpreter (its own hash seed), as a user runs it."""
     env = {**os.environ, "PYTHONHASHSEED": "12345", "OMP_NUM_THREADS": "1"}
-    return subprocess.run([sys.executable, "-m", "softland_env.cli", *args], cwd=ROOT, env=env,
+    return subprocess.run([sys.executable, "-m", "softland.cli", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -277,7 +278,7 @@ def model_files(tmp_path_factory):
 
 def test_model_files_missing_truncated_foreign(model_files, tmp_path, capsys):
     import agents
-    from baselines.registry import make_policy
+    from softland.registry import make_policy
 
     good = model_files / "ppo.zip"
     assert agents.detect_algo(good) == "ppo"
@@ -323,7 +324,7 @@ def test_model_files_missing_truncated_foreign(model_files, tmp_path, capsys):
 
 def _fake_entries(p_soft):
     from softland_env.harness import summarize
-    from softland_env.leaderboard import Entry
+    from softland.leaderboard import Entry
 
     speeds = np.array([0.5, 1.0, 3.0, 9.0])
     s = summarize(speeds, np.full(4, 1700.0), np.full(4, 1690.0))
@@ -335,7 +336,7 @@ def _fake_entries(p_soft):
                          ids=["error", "ctrl-c"])
 def test_crash_mid_write_keeps_the_previous_leaderboard(leaderboard_runs, tmp_path, monkeypatch,
                                                         crash):
-    from softland_env import leaderboard
+    from softland import leaderboard
 
     out = tmp_path / "out"
     out.mkdir()
@@ -536,7 +537,7 @@ def test_sb3_subproc_vec_env_matches_dummy():
 
 
 def _reference(env, flows):
-    p = env._params
+    p = env._physical
     return reference_episode(flows, env.stage.initial_altitude, p[tr.P_INITIAL_SPEED],
                              p[tr.P_INITIAL_MASS], p[tr.P_EXHAUST_VELOCITY], p[tr.P_DRAG_AREA])
 

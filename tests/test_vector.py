@@ -11,7 +11,8 @@ import pytest
 
 import softland_env  # noqa: F401 - registers SoftLanding-v0
 from softland_env import transition as tr
-from softland_env.vector import SoftLandingVectorEnv, StageBatch
+from softland_env.batch import StageBatch
+from softland_env.vector import SoftLandingVectorEnv
 
 ENV_ID = "SoftLanding-v0"
 
@@ -201,7 +202,7 @@ def test_landings_match_single_env_records():
 def test_batch_record_equals_episode_record():
     batch = StageBatch(3)
     batch.reset_rows(range(3), seeds=[1, 2, 3])
-    from softland_env.env import episode_record
+    from softland_env.batch import episode_record
 
     for i in range(3):
         expected = episode_record(batch.state[i], batch.scenario_dict(i), 2.0)
@@ -471,11 +472,13 @@ def reference_reset(stage, max_ignitions, rng, sigma, scenario=None):
 
     if scenario is None:
         scenario = sample_scenarios(rng, sigma)
+    from softland_env.batch import initial_rows
+
     state = np.zeros(tr.N_STATE)
     params = np.zeros(tr.N_PARAMS)
-    cfg = tr.make_cfg(stage, max_time=60.0, max_ignitions=max_ignitions, fuel_penalty=0.0,
-                      soft_landing_bonus=0.0, bonus_speed_scale=1.0, impact_penalty=0.0)
-    tr.initial_rows(cfg, scenario, state, params)
+    cfg = stage.replace(max_ignitions=max_ignitions, fuel_penalty=0.0, soft_landing_bonus=0.0,
+                        impact_penalty=0.0).kernel_vector()
+    initial_rows(cfg, scenario, state, params)
     return state, params, scenario
 
 
@@ -511,7 +514,7 @@ def test_batched_reset_equals_single_env_reset():
                 batch.stage, batch.max_ignitions, refs[i], batch.sigma[i], scenario
             )
             assert_bits_equal(batch.state[i], state, f"round {round_} env {i} state")
-            assert_bits_equal(batch.params[i], params, f"round {round_} env {i} params")
+            assert_bits_equal(batch.physical[i], params, f"round {round_} env {i} params")
             assert batch.scenario_dict(i) == {k: float(scen.get(k, 0.0)) for k in SCENARIO_KEYS}
     # Partial resets (negative index as Python's) leave the other rows alone.
     before = batch.state.copy()
@@ -525,10 +528,9 @@ def test_batched_reset_equals_single_env_reset():
         batch.reset_rows([n])
 
 
-def test_step_rows_equals_step_active():
-    """The inlined kernel (and its threaded copy) == step_active on all rows (the harness's
-    kernel, env_step and observe not inlined), bit for bit, through ignitions,
-    stops, burnouts, touchdowns and truncations."""
+def test_step_rows_equals_single_env_kernels():
+    """The inlined kernel (and its threaded copy) == the single env's env_step and observe called
+    row by row, bit for bit, through ignitions, stops, burnouts, touchdowns and truncations."""
     n = 64
     kwargs = {"max_ignitions": 3, "max_time": 10.0, "stage": {"dry_mass": 18550.0}, "dispersion_scale": 3.0}
     batch = StageBatch(n, **kwargs)
@@ -537,8 +539,11 @@ def test_step_rows_equals_step_active():
     states = [batch.state.copy() for _ in range(3)]
     all_rows = np.ones(n, dtype=np.bool_)
 
-    def reference(state, params, cfg, actions, *out):
-        tr.step_active(state, params, cfg, actions, all_rows, *out)
+    def reference(state, params, cfg, actions, active, obs, rewards, terminated, truncated):
+        for i in range(state.shape[0]):
+            r, te, trunc = tr.env_step(state[i], params[i], cfg, actions[i])
+            rewards[i], terminated[i], truncated[i] = r, te, trunc
+            tr.observe(state[i], cfg, obs[i])
 
     kernels = (reference, tr.step_rows, tr.step_rows_parallel)
     finished = 0
@@ -554,7 +559,7 @@ def test_step_rows_equals_step_active():
                 np.empty((n, tr.N_OBS), np.float32), np.empty(n), np.empty(n, np.bool_),
                 np.empty(n, np.bool_),
             )
-            kernel(state, batch.params, batch.cfg, actions, *out)
+            kernel(state, batch.physical, batch.cfg, actions, all_rows, *out)
             outs.append(out)
         for out, state in zip(outs[1:], states[1:]):
             assert_bits_equal(state, states[0], f"step {t}")
@@ -571,13 +576,12 @@ def test_step_rows_equals_step_active():
 
 @pytest.mark.parametrize("front", ["gymnasium", "sb3"])
 def test_parallel_step_equals_serial(front, monkeypatch):
-    """parallel=True, False and None (auto, switching kernels every few steps) fly the same
-    episodes, bit for bit, over a few hundred steps with autoresets."""
-    import softland_env.vector as vector
+    """parallel=True, False and None (auto: threads here) fly the same episodes, bit for bit,
+    over a few hundred steps with autoresets."""
+    import softland_env.batch as batch_module
     from softland_env.sb3_vec import SoftLandingVecEnv
 
-    monkeypatch.setattr(vector, "PARALLEL_MIN_ENVS", 1)  # auto mode at a test-sized N
-    monkeypatch.setattr(vector, "PROBE_EVERY", 16)  # and probes (both kernels) every 16 steps
+    monkeypatch.setattr(batch_module, "PARALLEL_MIN_ENVS", 1)  # auto picks threads at a test-sized N
     n, kwargs = 37, {"max_time": 3.0, "max_ignitions": 2, "dispersion_scale": 2.0}
     envs = {}
     for parallel in (False, True, None):
@@ -586,7 +590,7 @@ def test_parallel_step_equals_serial(front, monkeypatch):
         else:
             envs[parallel] = SoftLandingVecEnv(n, seed=11, parallel=parallel, **kwargs)
     assert not envs[False].batch.parallel and envs[True].batch.parallel
-    assert envs[None].batch._auto
+    assert envs[None].batch.parallel == batch_module.use_parallel(n)
     def same(a: Any, b: Any, path: str) -> None:
         if isinstance(a, (tuple, list)):
             assert type(a) is type(b) and len(a) == len(b), path
@@ -618,10 +622,11 @@ def test_parallel_step_equals_serial(front, monkeypatch):
 
 
 def test_parallel_argument():
-    from softland_env.vector import PARALLEL_MIN_ENVS, use_parallel
+    from softland_env.batch import PARALLEL_MIN_ENVS, use_parallel
 
     assert not use_parallel(PARALLEL_MIN_ENVS - 1)
-    assert not StageBatch(4).parallel and not StageBatch(4)._auto
+    assert not StageBatch(4).parallel
+    assert StageBatch(PARALLEL_MIN_ENVS).parallel == use_parallel(PARALLEL_MIN_ENVS)
     assert StageBatch(4, parallel=True).parallel
     envs = make_vec(2, parallel=True)
     assert envs.batch.parallel
@@ -630,8 +635,7 @@ def test_parallel_argument():
 
 
 def test_checked_actions_equals_check_action_value():
-    from softland_env.env import check_action_value
-    from softland_env.vector import checked_actions
+    from softland_env.batch import check_action_value, checked_actions
 
     rng = np.random.default_rng(0)
     for actions in (
@@ -648,3 +652,26 @@ def test_checked_actions_equals_check_action_value():
     for bad in (np.array([0.0, np.nan, 0, 0, 0]), np.full((5, 1), np.inf, np.float32), np.zeros(4)):
         with pytest.raises(ValueError):
             checked_actions(bad, 5)
+
+
+def test_masked_step_leaves_inactive_rows_alone():
+    """The harness's path: rows outside the active mask keep their state and outputs, and the
+    active rows step exactly as in an unmasked batch."""
+    n = 16
+    masked, full = StageBatch(n, dispersion_scale=2.0), StageBatch(n, dispersion_scale=2.0)
+    for b in (masked, full):
+        b.reset_rows(range(n), seeds=list(range(n)))
+    active = np.zeros(n, dtype=np.bool_)
+    active[::3] = True
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        actions = rng.uniform(-1, 1, n)
+        frozen = masked.state[~active].copy()
+        out = (np.full((n, tr.N_OBS), 7, np.float32), np.full(n, 7.0), np.zeros(n, np.bool_),
+               np.zeros(n, np.bool_))
+        masked.step(actions, *out, active=active)
+        ref = full.step_fresh(actions)
+        assert_bits_equal(masked.state[~active], frozen)
+        assert (out[0][~active] == 7).all() and (out[1][~active] == 7).all()
+        assert_bits_equal(masked.state[active], full.state[active])
+        assert_bits_equal(out[0][active], ref[0][active])

@@ -36,8 +36,41 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def _command_line(argv: list[str]) -> str:
-    return "softland " + " ".join(shlex.quote(a) for a in argv)
+#: Per command, the options that change what it writes, in the order the files name them, and
+#: the words always named after them. A result file names the command that made it by these alone
+#: (:func:`canonical_command`), not by the command line typed: running it again with the options in
+#: another order, another --output-dir or the progress bar on rewrites the same bytes. The
+#: leaderboard's files have always named ``softland leaderboard --no-progress`` (the committed
+#: results/ were made so), which the suffix keeps.
+OUTPUT_OPTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "leaderboard": (("episodes", "scales", "no_agents", "policy"), ("--no-progress",)),
+    "reproduce": (("episodes", "seed"), ()),
+}
+
+
+def _option_words(option: str, value: Any) -> list[str]:
+    flag = "--" + option.replace("_", "-")
+    if isinstance(value, bool):
+        return [flag] if value else []
+    if option == "policy":  # repeated: --policy A --policy B
+        return [w for v in value for w in (flag, str(v))]
+    if isinstance(value, (list, tuple)):
+        return [flag, *(f"{v:g}" if isinstance(v, float) else str(v) for v in value)]
+    return [flag, f"{value:g}" if isinstance(value, float) else str(value)]
+
+
+def canonical_command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """The command a result file names: ``softland <command>``, then the options of
+    :data:`OUTPUT_OPTIONS` that differ from their defaults, in that order, then the fixed suffix."""
+    options, suffix = OUTPUT_OPTIONS[args.command]
+    defaults = parser.parse_args([args.command]) if args.command != "evaluate" else None
+    words = ["softland", args.command]
+    for option in options:
+        value = getattr(args, option)
+        if value is None or (defaults is not None and value == getattr(defaults, option)):
+            continue
+        words += _option_words(option, value)
+    return " ".join(shlex.quote(w) for w in [*words, *suffix])
 
 
 def _check_output_dir(path: str | None, option: str) -> None:
@@ -56,10 +89,10 @@ def _check_seed(seed: int | None) -> None:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from baselines.programme import fuel_bound
-    from baselines.registry import make_policy
-    from softland_env.config import StageParameters
+    from softland.registry import make_policy
+    from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, load_scenario_file, make_scenarios
+    from softland_env.params import EnvParams
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
@@ -71,9 +104,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         scenarios = make_scenarios(
             args.episodes, split=args.split, seed=args.seed, dispersion_scale=args.dispersion_scale
         )
-    policy = make_policy(args.policy)
-    bound, _ = fuel_bound(StageParameters(), scenarios)
-    result = evaluate(policy, scenarios, fuel_bound=bound, progress=not args.json and not args.no_progress)
+    params = EnvParams()
+    policy = make_policy(args.policy, params)
+    bound, _ = fuel_bound(params, scenarios)
+    result = evaluate(policy, scenarios, stage=params, fuel_bound=bound, progress=not args.json and not args.no_progress)
     result.meta.update({"policy": args.policy, "split": args.split, "seed": args.seed,
                         "dispersion_scale": args.dispersion_scale,
                         "scenario_file": args.scenario_file})
@@ -95,16 +129,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_reproduce(args: argparse.Namespace, argv: list[str]) -> int:
-    from baselines.reproduction import format_report, format_table, reproduce, write_figures
-    from softland_env.config import StageParameters
-    from softland_env.harness import atomic_write
+def cmd_reproduce(args: argparse.Namespace, command: str) -> int:
+    from softland.reproduction import format_report, format_table, reproduce, write_figures
+    from softland_env.io import write_text
+    from softland_env.params import EnvParams
 
     _check_seed(args.seed)
     if not args.no_report:
         _check_output_dir(str(Path(args.report).parent), "--report")
         _check_output_dir(args.figures_dir, "--figures-dir")
-    stage = StageParameters()
+    stage = EnvParams()
     rep = reproduce(episodes=args.episodes, seed=args.seed, stage=stage)
     if args.json:
         print(json.dumps(_clean(rep.in_cycle), default=_json_default))
@@ -118,15 +152,14 @@ def cmd_reproduce(args: argparse.Namespace, argv: list[str]) -> int:
             rel = str(figures.resolve().relative_to(report.resolve().parent))
         except ValueError:
             rel = str(figures.resolve())
-        text = format_report(rep, _command_line(argv), rel)
-        atomic_write(report, lambda f: f.write(text))
+        write_text(report, format_report(rep, command, rel))
         if not args.json:
             print(f"\nwrote {report} and figures in {figures}/")
     return 0
 
 
-def cmd_leaderboard(args: argparse.Namespace, argv: list[str]) -> int:
-    from softland_env.leaderboard import run_leaderboard, terminal_table, write_outputs
+def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
+    from softland.leaderboard import run_leaderboard, terminal_table, write_outputs
 
     for path in args.policy or []:
         if not Path(path).exists():
@@ -135,7 +168,7 @@ def cmd_leaderboard(args: argparse.Namespace, argv: list[str]) -> int:
     scales = tuple(args.scales)
     entries = run_leaderboard(episodes=args.episodes, scales=scales, extra_paths=args.policy,
                               include_agents=not args.no_agents, progress=not args.no_progress)
-    paths = write_outputs(entries, scales, args.output_dir, args.episodes, _command_line(argv))
+    paths = write_outputs(entries, scales, args.output_dir, args.episodes, command)
     print(terminal_table(entries, scales))
     print("\nwrote " + ", ".join(str(p) for p in paths.values()))
     return 0
@@ -195,9 +228,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "evaluate":
             return cmd_evaluate(args)
         if args.command == "reproduce":
-            return cmd_reproduce(args, argv)
+            return cmd_reproduce(args, canonical_command(parser, args))
         if args.command == "leaderboard":
-            return cmd_leaderboard(args, argv)
+            return cmd_leaderboard(args, canonical_command(parser, args))
     except (UserError, ValueError, OSError) as exc:  # OSError: a path that cannot be written
         print(f"softland {args.command}: error: {exc}", file=sys.stderr)
         return 2

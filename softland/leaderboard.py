@@ -9,7 +9,6 @@ deviation removed, so it is an easier problem, listed for reference and marked a
 from __future__ import annotations
 
 import csv
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,8 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from softland_env.config import StageParameters
-from softland_env.harness import DEFAULT_EPISODES, atomic_write, evaluate, make_scenarios
+from softland import registry
+from softland_env.bound import fuel_bound
+from softland_env.harness import DEFAULT_EPISODES, evaluate, make_scenarios
+from softland_env.io import atomic_write, write_json, write_text
+from softland_env.params import EnvParams
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
 COLUMNS = ("p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio")
@@ -36,34 +38,23 @@ class Entry:
     seconds: float = 0.0
 
 
-def default_entries(extra_paths: list[str] | None = None, include_agents: bool = True) -> list[Entry]:
-    from baselines.guidance import GuidancePolicy
-    from baselines.lqr import LQRPolicy
-    from baselines.open_loop import OpenLoopPolicy
-    from baselines.reproduction import without_mass_scatter
-
-    entries = [
-        Entry("open-loop", "baseline", OpenLoopPolicy(), note="study case 1"),
-        Entry("lqr", "baseline", LQRPolicy(), note="study case 2"),
-        Entry("lqr (no mass scatter)", "reference", LQRPolicy(), without_mass_scatter,
-              note="study case 3: easier scenarios, not ranked"),
-        Entry("guidance", "baseline", GuidancePolicy(), note="ours"),
-    ]
-    if include_agents:
+def default_entries(
+    extra_paths: list[str] | None = None, include_agents: bool = True,
+    params: EnvParams | None = None,
+) -> list[Entry]:
+    """An entry per policy of the registry (:func:`softland.registry.entries`), built for
+    ``params``. Shipped agents are left out when the training extras are not installed."""
+    params = params or EnvParams()
+    out = []
+    for spec in registry.entries(include_agents=include_agents, extra_paths=extra_paths):
         try:
-            import agents
-
-            for name in agents.available():
-                card = agents.model_card(name)
-                how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
-                entries.append(Entry(name, "agent", agents.load(name), note=f"pretrained ({how})"))
+            policy = spec.build(params)
         except ImportError:
-            pass
-    for path in extra_paths or []:
-        from baselines.registry import make_policy
-
-        entries.append(Entry(Path(path).name, "model", make_policy(path), note=str(path)))
-    return entries
+            if spec.kind == "agent":
+                continue
+            raise
+        out.append(Entry(spec.name, spec.kind, policy, spec.scenario_transform, note=spec.note))
+    return out
 
 
 def rank_key(entry: Entry) -> tuple:
@@ -78,12 +69,15 @@ def run_leaderboard(
     include_agents: bool = True,
     entries: list[Entry] | None = None,
     progress: bool = True,
+    params: EnvParams | None = None,
 ) -> list[Entry]:
-    """Evaluate every entry on the test set at each dispersion scale; returns them ranked."""
-    from baselines.programme import fuel_bound
+    """Evaluate every entry on the test set at each dispersion scale; returns them ranked.
 
-    stage = StageParameters()
-    entries = entries if entries is not None else default_entries(extra_paths, include_agents)
+    ``params``: the env settings (default: the design values); the scenarios, the policies and the
+    fuel bound all use them.
+    """
+    params = params or EnvParams()
+    entries = entries if entries is not None else default_entries(extra_paths, include_agents, params)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -91,12 +85,12 @@ def run_leaderboard(
         bar = tqdm(total=len(entries) * len(scales), desc="leaderboard", unit="eval")
     for scale in scales:
         scenarios = make_scenarios(episodes, split="test", dispersion_scale=scale)
-        bound, _ = fuel_bound(stage, scenarios)
+        bound, _ = fuel_bound(params, scenarios)
         for entry in entries:
             sc = scenarios if entry.scenario_transform is None else entry.scenario_transform(scenarios)
-            b = bound if entry.scenario_transform is None else fuel_bound(stage, sc)[0]
+            b = bound if entry.scenario_transform is None else fuel_bound(params, sc)[0]
             t0 = time.perf_counter()
-            result = evaluate(entry.policy, sc, fuel_bound=b)
+            result = evaluate(entry.policy, sc, stage=params, fuel_bound=b)
             entry.seconds += time.perf_counter() - t0
             entry.results[scale] = result.summary
             entry.landing_speeds[scale] = result.records["landing_speed"]
@@ -147,7 +141,7 @@ def write_outputs(
     entries: list[Entry], scales: tuple[float, ...], output_dir: str | Path, episodes: int,
     command: str,
 ) -> dict[str, Path]:
-    from softland_env import plots
+    from softland import plots
 
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -159,7 +153,7 @@ def write_outputs(
     )
     paths = {"md": out / "leaderboard.md", "csv": out / "leaderboard.csv",
              "json": out / "leaderboard.json"}
-    atomic_write(paths["md"], lambda f: f.write(md))
+    write_text(paths["md"], md)
 
     def write_csv(f):
         w = csv.writer(f)
@@ -170,12 +164,9 @@ def write_outputs(
                 w.writerow([e.name, e.kind, scale, *[repr(float(s[c])) for c in COLUMNS], e.note])
 
     atomic_write(paths["csv"], write_csv)
-    atomic_write(
-        paths["json"],
-        lambda f: json.dump(
-            {e.name: {str(k): v for k, v in e.results.items()} for e in entries}, f, indent=2,
-            sort_keys=True,
-        ),
+    write_json(
+        paths["json"], {e.name: {str(k): v for k, v in e.results.items()} for e in entries},
+        indent=2, sort_keys=True,
     )
     scale = scales[0]
     paths["cdf"] = plots.plot_cdfs(

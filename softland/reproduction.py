@@ -28,9 +28,10 @@ from baselines.programme import (
     fly_programme_batch,
     freefall_phase_curve,
     printed_point_check,
-    scenario_arrays,
 )
-from softland_env.config import SCENARIO_KEYS, StageParameters
+from softland_env.bound import physical_values
+from softland_env.config import SCENARIO_KEYS
+from softland_env.params import EnvParams
 from softland_env.harness import evaluate, make_scenarios, summarize
 from softland_env.physics import EV_LEVEL, EV_STOP
 
@@ -57,7 +58,7 @@ def without_mass_scatter(scenarios: np.ndarray) -> np.ndarray:
 
 
 def fly_lqr_in_cycle(
-    stage: StageParameters,
+    stage: EnvParams,
     scenarios: np.ndarray,
     alignment: str = "ignition",
     ignition_correction: str = "phase",
@@ -65,11 +66,12 @@ def fly_lqr_in_cycle(
 ) -> dict[str, Any]:
     """The study's case 2 on the physics core: altitude trigger inside the cycle, LQR per cycle."""
     law = LetovLQR(stage, grid=False, alignment=alignment, ignition_correction=ignition_correction)
-    p = scenario_arrays(stage, scenarios)
-    n = p["initial_speed"].shape[0]
+    p = physical_values(stage, scenarios)
+    beta, drag_area = p[:, 2].copy(), p[:, 3].copy()
+    n = p.shape[0]
     h = np.full(n, stage.initial_altitude)
-    v = p["initial_speed"].copy()
-    m = p["initial_mass"].copy()
+    v = p[:, 1].copy()
+    m = p[:, 0].copy()
     m0 = m.copy()
     flow = np.zeros(n)
     active = np.ones(n, dtype=bool)
@@ -97,8 +99,8 @@ def fly_lqr_in_cycle(
             trace["h"].append(h[i])
             trace["v"].append(v[i])
             trace["flow"].append(flow[i])
-        advance_triggered_batch(h, v, m, flow, active, stage.dt, p["exhaust_velocity"],
-                                p["drag_area"], stage.gravity, stage.dry_mass, trigger, flow_on,
+        advance_triggered_batch(h, v, m, flow, active, stage.dt, beta,
+                                drag_area, stage.gravity, stage.dry_mass, trigger, flow_on,
                                 elapsed, events, stop, t_lit)
         newly = active & (t_lit >= 0) & ~ever_lit
         t_ign[newly] = t + t_lit[newly]
@@ -142,12 +144,12 @@ class Reproduction:
 def reproduce(
     episodes: int = 1000,
     seed: int | None = None,
-    stage: StageParameters | None = None,
+    stage: EnvParams | None = None,
     seeds_spread: int = 5,
     variants: bool = True,
 ) -> Reproduction:
     """Run cases 1-3 in both settings on one scenario set (default: the test set)."""
-    stage = stage or StageParameters()
+    stage = stage or EnvParams()
     prog = design_programme(stage)
     scenarios = make_scenarios(episodes, seed=seed) if seed is not None else make_scenarios(episodes)
     no_mass = without_mass_scatter(scenarios)
@@ -194,9 +196,9 @@ def reproduce(
     )
 
 
-def write_figures(rep: Reproduction, stage: StageParameters, directory: str | Path) -> list[Path]:
+def write_figures(rep: Reproduction, stage: EnvParams, directory: str | Path) -> list[Path]:
     """The study's five figures, as PNG files in ``directory``."""
-    from softland_env import plots
+    from softland import plots
 
     directory = Path(directory)
     prog = design_programme(stage)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from softland_env.io import save_figure
+
 
 def _plt():
     try:
@@ -20,13 +22,10 @@ def _plt():
 
 
 def _save(fig, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)  # atomic: a crash leaves the previous figure
-    _plt().close(fig)
-    return path
+    try:
+        return save_figure(fig, path, dpi=110, bbox_inches="tight")  # a crash leaves the old one
+    finally:
+        _plt().close(fig)
 
 
 def density_polygon(values: np.ndarray, bins: int = 20) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,102 @@
+"""The one list of policies: the baselines, the study's reference case, the shipped agents, saved
+SB3 models by path.
+
+The leaderboard ranks :func:`entries` and ``softland evaluate --policy NAME`` builds
+:func:`make_policy`; both read the specs below, so a policy is added in one place. The baselines
+are listed here; the shipped agents are whatever :func:`agents.available` finds in
+``agents/pretrained``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import agents
+from baselines.guidance import GuidancePolicy
+from baselines.lqr import LQRPolicy
+from baselines.open_loop import OpenLoopPolicy
+from softland.reproduction import without_mass_scatter
+from softland_env.params import EnvParams
+
+KINDS = ("baseline", "reference", "agent", "model")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A named policy of the leaderboard.
+
+    ``kind``: "baseline", "reference" (listed, not ranked: an easier problem), "agent" (shipped,
+    pretrained) or "model" (a saved SB3 zip given by path). ``build(params)`` makes the policy for
+    the settings in use. ``scenario_transform``: what the entry changes in the scenarios before
+    flying them (the reference case removes the mass deviation), or None.
+    """
+
+    name: str
+    kind: str
+    note: str
+    build: Callable[[EnvParams], Any]
+    scenario_transform: Callable[[np.ndarray], np.ndarray] | None = None
+    evaluable: bool = True  # can ``softland evaluate --policy NAME`` run it on given scenarios
+
+
+#: The baselines and the study's reference case, in leaderboard order.
+BASELINES: tuple[PolicySpec, ...] = (
+    PolicySpec("open-loop", "baseline", "study case 1", OpenLoopPolicy),
+    PolicySpec("lqr", "baseline", "study case 2", LQRPolicy),
+    PolicySpec("lqr (no mass scatter)", "reference", "study case 3: easier scenarios, not ranked",
+               LQRPolicy, without_mass_scatter, evaluable=False),
+    PolicySpec("guidance", "baseline", "ours", GuidancePolicy),
+)
+
+
+def _agent_spec(name: str) -> PolicySpec:
+    card = agents.model_card(name)
+    how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
+    return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(name))
+
+
+def _model_spec(path: str) -> PolicySpec:
+    return PolicySpec(Path(path).name, "model", str(path), lambda _params: _load_model(path))
+
+
+def entries(include_agents: bool = True, extra_paths: list[str] | None = None) -> list[PolicySpec]:
+    """The leaderboard's policies: the baselines, the shipped agents, then saved models by path."""
+    specs = list(BASELINES)
+    if include_agents:
+        specs += [_agent_spec(name) for name in agents.available()]
+    specs += [_model_spec(path) for path in extra_paths or []]
+    return specs
+
+
+def policy_names() -> tuple[str, ...]:
+    """Names ``softland evaluate --policy`` accepts (besides the path of a saved model)."""
+    return tuple(s.name for s in BASELINES if s.evaluable) + tuple(agents.available())
+
+
+def _load_model(name_or_path: str) -> Any:
+    try:
+        return agents.load(name_or_path)
+    except ImportError as exc:
+        raise ValueError(
+            f"policy {name_or_path!r} needs the training extras: pip install 'softland[train]'"
+        ) from exc
+
+
+def make_policy(name_or_path: str, stage: EnvParams | None = None) -> Any:
+    """A policy with SB3's ``predict``; ``ValueError`` for an unknown name or a bad model file."""
+    params = stage or EnvParams()
+    for spec in BASELINES:
+        if spec.evaluable and spec.name == name_or_path:
+            return spec.build(params)
+    if (name_or_path in agents.available() or name_or_path.endswith(".zip")
+            or Path(name_or_path).exists()):
+        return _load_model(name_or_path)
+    raise ValueError(
+        f"unknown policy {name_or_path!r}: use one of {list(policy_names())} or the path of a "
+        "saved SB3 model (.zip)"
+    )

@@ -1,0 +1,535 @@
+"""N SoftLanding episodes as row arrays: the one batched stepper under every batched front end.
+
+:class:`StageBatch` holds the state rows, each env's own random generator and scenario, resets,
+the one action check and the one place that writes end-of-episode records. The Gymnasium vector
+env (:mod:`softland_env.vector`), the SB3 VecEnv (:mod:`softland_env.sb3_vec`) and the Monte Carlo
+harness (:mod:`softland_env.harness`, with an active mask) are thin front ends over it. Each
+cycle is one call of :func:`softland_env.transition.step_rows` (or its threaded copy, chosen once
+at construction) over all rows.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import operator
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from softland_env import transition as tr
+from softland_env.config import SCENARIO_KEYS, truncated_normals, validate_dispersion, validate_scenario
+from softland_env.params import EnvParams, make_params
+from softland_env.physics import HAVE_NUMBA, njit
+from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
+
+#: Per-env attributes that may be changed while running; both are read at the next reset / episode
+#: end, as on the single env (``sigma``: effective sigma per variable; ``soft_landing_speed`` [m/s]).
+SETTABLE_ATTRIBUTES = ("sigma", "soft_landing_speed")
+
+#: Attributes of the env's settings that are the same for every env of a batch.
+SHARED_ATTRIBUTES = (
+    "params",
+    "stage",
+    "max_ignitions",
+    "max_time",
+    "metadata",
+    "observation_space",
+    "action_space",
+)
+
+#: Everything :meth:`StageBatch.get_attr` answers.
+READABLE_ATTRIBUTES = (
+    ("np_random", "np_random_seed", "scenario", "state_vector", "render_mode")
+    + SETTABLE_ATTRIBUTES
+    + SHARED_ATTRIBUTES
+)
+
+#: From this many envs on, ``parallel=None`` steps the rows over numba's threads (when numba runs
+#: with more than one thread); below it, the serial kernel. On 2 idle cores the threaded kernel
+#: takes ~0.4x the serial time at N = 4096. The choice is made once, at construction.
+PARALLEL_MIN_ENVS = 1024
+
+#: A scenario dict's values in SCENARIO_KEYS order, as a tuple.
+_scenario_values = operator.itemgetter(*SCENARIO_KEYS)
+
+
+def use_parallel(num_envs: int) -> bool:
+    """What ``parallel=None`` picks for ``num_envs`` envs: threads only where they pay off."""
+    if not HAVE_NUMBA or num_envs < PARALLEL_MIN_ENVS:
+        return False
+    import numba
+
+    return numba.get_num_threads() > 1
+
+
+def seed_list(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
+    """Per-env seeds as :class:`gymnasium.vector.SyncVectorEnv` derives them.
+
+    ``None``: no new seed for any env; an int ``s``: env ``i`` gets ``s + i``; a list: one seed (or
+    ``None``) per env.
+    """
+    if seed is None:
+        return [None] * num_envs
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    if isinstance(seed, (str, bytes)) or not isinstance(seed, Sequence):
+        raise ValueError(f"seed must be None, an int or a list of {num_envs} ints, got {seed!r}")
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(
+            f"if seeds are passed as a list the length must match num_envs={num_envs}, "
+            f"got length={len(seeds)}"
+        )
+    out: list[int | None] = []
+    for s in seeds:
+        if s is None:
+            out.append(None)
+        elif isinstance(s, numbers.Integral) and not isinstance(s, bool) and s >= 0:
+            out.append(int(s))
+        else:
+            raise ValueError(f"each seed must be None or an int >= 0, got {s!r}")
+    return out
+
+
+# -- the one action check ------------------------------------------------------------------------
+
+
+def check_action_value(action: Any, num: int | None = None) -> np.ndarray:
+    """Actions as a float64 array of shape ``(num,)`` (``()``-shaped for one env), finite.
+
+    Raises ``ValueError`` for a wrong shape or a NaN/infinite value, before anything is changed.
+    Values beyond [-1, 1] are accepted: the kernel clips them (``a > 1`` is full throttle, any
+    ``a <= 0`` is off).
+    """
+    try:
+        arr = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numeric, got {action!r}") from None
+    if num is None:
+        if arr.size != 1 or arr.ndim > 1:
+            raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+        arr = arr.reshape(())
+    else:
+        if arr.shape not in ((num,), (num, 1)):
+            raise ValueError(f"actions must have shape ({num}, 1), got shape {arr.shape}")
+        arr = arr.reshape(num)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return arr
+
+
+@njit
+def _copy_finite(src, out):
+    """``out[:] = src`` (as float64); False, with ``out`` partly written, at a NaN or infinity."""
+    for i in range(src.shape[0]):
+        x = src[i]
+        if not math.isfinite(x):
+            return False
+        out[i] = x
+    return True
+
+
+_FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def checked_actions(
+    actions: Any, num_envs: int, active: np.ndarray | None = None, source: str | None = None
+) -> np.ndarray:
+    """:func:`check_action_value` for N actions, in one compiled pass for float arrays.
+
+    With ``active``, only those rows' values must be finite (the others are never applied, and a
+    policy may leave them NaN); they are set to 0 in the returned copy. ``source`` names who gave
+    the actions in the error messages (the harness says "policy").
+    """
+    if (
+        active is None
+        and type(actions) is np.ndarray
+        and actions.dtype in _FLOAT_DTYPES
+        and (actions.shape == (num_envs,) or actions.shape == (num_envs, 1))
+    ):
+        out = np.empty(num_envs, dtype=np.float64)
+        if _copy_finite(actions.reshape(num_envs), out):
+            return out
+    if active is None and source is None:
+        return check_action_value(actions, num_envs)
+    who = source or "caller"
+    try:
+        arr = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{who} returned non-numeric actions: {actions!r}") from None
+    if arr.shape not in ((num_envs,), (num_envs, 1)):
+        raise ValueError(
+            f"{who} returned actions of shape {arr.shape} for {num_envs} observations; "
+            f"expected ({num_envs}, 1) or ({num_envs},)"
+        )
+    arr = arr.reshape(num_envs)
+    if active is not None:
+        arr = np.where(active, arr, 0.0)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{who} returned a NaN or infinite action")
+    return arr
+
+
+# -- the one place that writes end-of-episode records ----------------------------------------------
+
+#: The record keys by dtype, and the state columns the float ones come from.
+RECORD_FLOAT_KEYS = (
+    "landing_speed",
+    "fuel_used",
+    "touchdown_time",
+    "stop_altitude",
+    "ignition_altitude",
+    "burn_time",
+)
+RECORD_BOOL_KEYS = ("is_success", "engine_stopped_above_ground")
+_RECORD_STATE_COLUMNS = np.array(
+    [
+        tr.S_LANDING_SPEED,
+        tr.S_FUEL_USED,
+        tr.S_TIME,
+        tr.S_STOP_ALTITUDE,
+        tr.S_IGNITION_ALTITUDE,
+        tr.S_BURN_TIME,
+    ]
+)
+
+
+def record_blocks(state: np.ndarray, soft_landing_speed: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """End-of-episode records of state rows (m, N_STATE) as two blocks.
+
+    ``floats`` (6, m) in :data:`RECORD_FLOAT_KEYS` order: ``landing_speed`` [m/s] and
+    ``touchdown_time`` [s] (NaN if not landed), ``fuel_used`` [kg], ``stop_altitude`` [m] (where the
+    speed reached 0 with the engine on; NaN if never), ``ignition_altitude`` [m] (NaN if never lit),
+    ``burn_time`` [s]; ``flags`` (2, m) in :data:`RECORD_BOOL_KEYS` order: ``is_success`` (landed at
+    or below ``soft_landing_speed``) and ``engine_stopped_above_ground``.
+    """
+    floats = state[:, _RECORD_STATE_COLUMNS].T.copy()
+    speed, stop, ignition = floats[0], floats[3], floats[4]
+    landed = speed >= 0.0
+    flags = np.empty((2, state.shape[0]), dtype=np.bool_)
+    np.logical_and(landed, speed <= soft_landing_speed, out=flags[0])
+    np.greater(stop, 0.0, out=flags[1])
+    not_landed = ~landed
+    floats[0, not_landed] = np.nan
+    floats[2, not_landed] = np.nan
+    floats[3, stop < 0.0] = np.nan
+    floats[4, ignition < 0.0] = np.nan
+    return floats, flags
+
+
+def episode_records(state: np.ndarray, soft_landing_speed: np.ndarray | float) -> dict[str, np.ndarray]:
+    """:func:`record_blocks` as a dict of arrays, one entry per row."""
+    floats, flags = record_blocks(state, soft_landing_speed)
+    out = dict(zip(RECORD_FLOAT_KEYS, floats))
+    out.update(zip(RECORD_BOOL_KEYS, flags))
+    return out
+
+
+def episode_record(
+    state: np.ndarray, scenario: Mapping[str, float], soft_landing_speed: float
+) -> dict[str, Any]:
+    """The ``info`` of an episode's last step, from its final state row (plain Python values)."""
+    floats, flags = record_blocks(state.reshape(1, -1), soft_landing_speed)
+    out: dict[str, Any] = {k: float(v[0]) for k, v in zip(RECORD_FLOAT_KEYS, floats)}
+    out.update({k: bool(v[0]) for k, v in zip(RECORD_BOOL_KEYS, flags)})
+    out["scenario"] = dict(scenario)
+    return out
+
+
+def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state: np.ndarray, params: np.ndarray) -> None:
+    """Fill one state row and one physical-values row for the start of an episode, in place.
+
+    Through :func:`softland_env.transition.reset_rows_batch`, as every batch starts its episodes.
+    """
+    s = validate_scenario(scenario)
+    values = np.array([_scenario_values(s)], dtype=np.float64)
+    tr.reset_rows_batch(
+        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)), cfg,
+        state.reshape(1, -1), params.reshape(1, -1), np.empty((1, 5)),
+    )
+
+
+class StageBatch:
+    """N independent SoftLanding episodes held as row arrays.
+
+    Parameters
+    ----------
+    num_envs:
+        N, the number of envs (rows).
+    params:
+        the settings (:class:`~softland_env.params.EnvParams`); keyword ``settings`` build or
+        override one (the env's keyword arguments, validated the same way).
+    parallel:
+        step the rows over numba's threads (``True``), in one thread (``False``), or pick by N
+        (``None``: threads from :data:`PARALLEL_MIN_ENVS` envs on, see :func:`use_parallel`). Chosen
+        once, here; the results are the same bit for bit either way, since rows are independent.
+    render_mode:
+        ``"rgb_array"``, ``"human"`` or None.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        params: EnvParams | None = None,
+        *,
+        parallel: bool | None = None,
+        render_mode: str | None = None,
+        **settings: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if parallel is not None and not isinstance(parallel, (bool, np.bool_)):
+            raise ValueError(f"parallel must be True, False or None, got {parallel!r}")
+        n = int(num_envs)
+        self.num_envs = n
+        self.params = make_params(params, **settings)
+        self.render_mode = check_render_mode(render_mode)
+        #: Whether :meth:`step` shares the rows out over numba's threads (same results either way).
+        self.parallel = bool(parallel) if parallel is not None else use_parallel(n)
+        self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.metadata = METADATA
+        self.cfg = self.params.kernel_vector()
+        self.state = np.zeros((n, tr.N_STATE), dtype=np.float64)
+        #: Each env's physical values (``transition.P_*`` columns).
+        self.physical = np.zeros((n, tr.N_PARAMS), dtype=np.float64)
+        #: Each env's scenario: relative deviations in SCENARIO_KEYS order.
+        self.scenarios = np.zeros((n, len(SCENARIO_KEYS)), dtype=np.float64)
+        sigma = self.params.sigma
+        self.sigma: list[dict[str, float]] = [dict(sigma) for _ in range(n)]
+        # The same sigmas as rows (SCENARIO_KEYS order) and how many normals a draw takes.
+        self._sigma_rows = np.tile(np.array(_scenario_values(sigma), dtype=np.float64), (n, 1))
+        self._draw_counts = [int(np.count_nonzero(self._sigma_rows[0]))] * n
+        self.soft_landing_speed = np.full(n, self.params.soft_landing_speed, dtype=np.float64)
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.rng_seeds: list[int | None] = [None] * n
+        self.initialized = np.zeros(n, dtype=np.bool_)
+        self._all_rows = np.ones(n, dtype=np.bool_)
+        self._renderer: Any = None
+
+    @property
+    def stage(self) -> EnvParams:
+        """The settings (the older name)."""
+        return self.params
+
+    @property
+    def max_ignitions(self) -> int:
+        return self.params.max_ignitions
+
+    @property
+    def max_time(self) -> float:
+        return self.params.max_time
+
+    # -- stepping and resetting ----------------------------------------------------------------
+
+    def step(
+        self,
+        actions: np.ndarray,
+        obs: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> None:
+        """Advance the rows by one cycle (``dt`` = 0.04 s); outputs are written in place.
+
+        ``actions``: float64 of shape (N,), already checked (:func:`checked_actions`). ``active``:
+        a bool mask of the rows to step (default all); the others, and their outputs, are untouched.
+        """
+        self._step_kernel(
+            self.state, self.physical, self.cfg, np.ascontiguousarray(actions, dtype=np.float64),
+            self._all_rows if active is None else active, obs, rewards, terminated, truncated,
+        )
+
+    def step_fresh(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` of every row into new output arrays ``(obs, rewards, terminated, truncated)``.
+
+        Fresh each call (``np.empty`` costs ~nothing), so callers may keep them.
+        """
+        n = self.num_envs
+        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
+        rewards = np.empty(n, dtype=np.float64)
+        terminated = np.empty(n, dtype=np.bool_)
+        truncated = np.empty(n, dtype=np.bool_)
+        self.step(actions, obs, rewards, terminated, truncated)
+        return obs, rewards, terminated, truncated
+
+    def rng(self, i: int) -> np.random.Generator:
+        """Env ``i``'s generator, created unseeded on first use like ``gymnasium.Env.np_random``."""
+        rng = self.rngs[i]
+        if rng is None:
+            rng, self.rng_seeds[i] = seeding.np_random()
+            self.rngs[i] = rng
+        return rng
+
+    def reset_rows(
+        self,
+        indices: Sequence[int] | np.ndarray,
+        seeds: Sequence[int | None] | None = None,
+        scenarios: Sequence[Mapping[str, float] | None] | None = None,
+    ) -> None:
+        """Start a new episode in each row of ``indices``, as ``SoftLandingEnv.reset`` does.
+
+        ``seeds[k]`` (if given and not None) reseeds env ``indices[k]`` first; ``scenarios[k]`` (if
+        given and not None) replays that scenario, else one is drawn from the env's generator by
+        :func:`softland_env.config.truncated_normals`, as the single env draws it. Everything is
+        validated before any row changes; one compiled call then fills every row.
+        """
+        index_array = np.asarray(indices, dtype=np.int64).reshape(-1)
+        count = len(index_array)
+        if count and (index_array.min() < 0 or index_array.max() >= self.num_envs):
+            # Python's indexing rules (negative from the end, IndexError beyond), as before.
+            index_array = np.arange(self.num_envs)[index_array]
+        fixed: list[dict[str, float] | None] | None = None
+        if scenarios is not None:
+            if len(scenarios) != count:
+                raise ValueError(f"expected {count} scenarios, got {len(scenarios)}")
+            fixed = [None if s is None else validate_scenario(s) for s in scenarios]
+        new_rngs: list[tuple[np.random.Generator, int] | None] | None = None
+        if seeds is not None:
+            if len(seeds) != count:
+                raise ValueError(f"expected {count} seeds, got {len(seeds)}")
+            new_rngs = [None if s is None else seeding.np_random(int(s)) for s in seeds]
+        values = np.zeros((count, len(SCENARIO_KEYS)), dtype=np.float64)
+        drawn = np.ones(count, dtype=np.bool_)
+        rngs, draw_counts = self.rngs, self._draw_counts
+        for k, i in enumerate(index_array.tolist()):
+            if new_rngs is not None and new_rngs[k] is not None:
+                rngs[i], self.rng_seeds[i] = new_rngs[k]
+            if fixed is not None and fixed[k] is not None:
+                values[k] = _scenario_values(fixed[k])
+                drawn[k] = False
+                continue
+            rng = rngs[i]
+            if rng is None:
+                rng = self.rng(i)
+            m = draw_counts[i]
+            if m:
+                truncated_normals(rng, m, values[k, :m])
+        self._fill(index_array, values, drawn)
+
+    def reset_scenarios(self, scenarios: np.ndarray) -> None:
+        """Start every row on the given scenarios, an (N, 5) array of deviations (the harness)."""
+        rows = np.ascontiguousarray(scenarios, dtype=np.float64)
+        if rows.shape != (self.num_envs, len(SCENARIO_KEYS)):
+            raise ValueError(f"scenarios must have shape ({self.num_envs}, {len(SCENARIO_KEYS)})")
+        self._fill(np.arange(self.num_envs), rows, np.zeros(self.num_envs, dtype=np.bool_))
+
+    def _fill(self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray) -> None:
+        tr.reset_rows_batch(
+            indices, values, drawn, self._sigma_rows, self.cfg, self.state, self.physical,
+            self.scenarios,
+        )
+        self.initialized[indices] = True
+
+    def observe(self, obs: np.ndarray, indices: Sequence[int] | np.ndarray | None = None) -> None:
+        """Write the observations of ``indices`` (all rows if None) into ``obs`` (N, 7) float32."""
+        if indices is None:
+            tr.observe_batch(self.state, self.cfg, obs)
+        else:
+            tr.observe_rows(self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs)
+
+    # -- records -------------------------------------------------------------------------------
+
+    def scenario_dict(self, i: int) -> dict[str, float]:
+        """Env ``i``'s scenario as ``SoftLandingEnv.scenario`` holds it."""
+        row = self.scenarios[i]
+        return {key: float(row[k]) for k, key in enumerate(SCENARIO_KEYS)}
+
+    def records(self, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """End-of-episode records of ``indices`` (all rows if None): :func:`episode_records`."""
+        if indices is None:
+            return episode_records(self.state, self.soft_landing_speed)
+        return episode_records(self.state[indices], self.soft_landing_speed[indices])
+
+    def record_blocks(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return record_blocks(self.state[indices], self.soft_landing_speed[indices])
+
+    def episode_record(self, i: int) -> dict[str, Any]:
+        """Env ``i``'s end-of-episode info, exactly the single env's."""
+        return episode_record(self.state[i], self.scenario_dict(i), float(self.soft_landing_speed[i]))
+
+    # -- per-env attributes (for get_attr / set_attr style access) --------------------------------
+
+    def get_attr(self, name: str, i: int) -> Any:
+        """Env ``i``'s value of an attribute of the single env; ``AttributeError`` if unsupported."""
+        if name == "np_random":
+            return self.rng(i)
+        if name == "np_random_seed":
+            self.rng(i)
+            return self.rng_seeds[i]
+        if name == "scenario":
+            return self.scenario_dict(i)
+        if name == "sigma":
+            return self.sigma[i]
+        if name == "soft_landing_speed":
+            return float(self.soft_landing_speed[i])
+        if name == "state_vector":
+            return self.state[i].copy()
+        if name == "render_mode":
+            return self.render_mode
+        if name in SHARED_ATTRIBUTES:
+            return getattr(self, name)
+        raise AttributeError(
+            f"SoftLanding batch has no per-env attribute {name!r}; supported: {list(READABLE_ATTRIBUTES)}"
+        )
+
+    def set_attr(self, name: str, value: Any, i: int) -> None:
+        """Set a :data:`SETTABLE_ATTRIBUTES` entry of env ``i`` (validated).
+
+        As on the single env, ``sigma`` is read at the env's next reset and ``soft_landing_speed``
+        [m/s] at its next episode end.
+        """
+        if name == "sigma":
+            if not isinstance(value, Mapping) or set(value) != set(SCENARIO_KEYS):
+                raise ValueError(f"sigma must be a mapping of all of {list(SCENARIO_KEYS)}")
+            self.sigma[i] = validate_dispersion(value, 1.0)
+            self._sigma_rows[i] = _scenario_values(self.sigma[i])
+            self._draw_counts[i] = int(np.count_nonzero(self._sigma_rows[i]))
+        elif name == "soft_landing_speed":
+            value = float(value)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"soft_landing_speed must be a positive finite number, got {value!r}")
+            self.soft_landing_speed[i] = value
+        else:
+            raise AttributeError(
+                f"cannot set {name!r} on a SoftLanding batch; settable: {list(SETTABLE_ATTRIBUTES)}"
+            )
+
+    # -- rendering -----------------------------------------------------------------------------
+
+    def render(self, i: int = 0) -> np.ndarray | None:
+        """Draw env ``i`` (an RGB array (480, 360, 3) uint8, or None in ``"human"`` mode)."""
+        from softland_env.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.params, human=self.render_mode == "human")
+        return self._renderer.draw(self.state[i], self.cfg)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = [
+    "PARALLEL_MIN_ENVS",
+    "READABLE_ATTRIBUTES",
+    "RECORD_BOOL_KEYS",
+    "RECORD_FLOAT_KEYS",
+    "SETTABLE_ATTRIBUTES",
+    "SHARED_ATTRIBUTES",
+    "StageBatch",
+    "check_action_value",
+    "checked_actions",
+    "episode_record",
+    "episode_records",
+    "initial_rows",
+    "record_blocks",
+    "seed_list",
+    "use_parallel",
+]

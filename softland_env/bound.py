@@ -1,0 +1,132 @@
+"""The perfect-knowledge fuel bound: a metric of the env, and the shooting kernels it rests on.
+
+Per scenario, the minimum fuel of a zero-speed landing with the drawn parameters known: free fall,
+then full flow from an ignition timed exactly (inside the cycle) by shooting. Bang-bang at full flow
+is fuel-optimal (the study's Pontryagin argument), so no policy that touches down at zero speed
+uses less fuel on the same scenario; the harness reports every policy's fuel as a ratio to it.
+
+Everything flies through :func:`softland_env.physics.advance_triggered`, the physics of the env,
+and every scenario is mapped to its physical values by :func:`softland_env.transition.episode_values`,
+the env's own mapping.
+
+- :func:`fly_programme`: free fall, ignition the instant the altitude crosses a trigger (located
+  inside the cycle), constant flow until touchdown or zero speed.
+- :func:`shoot_trigger`: the trigger altitude for which that flight touches down at zero speed
+  (bisection on a signed miss: + landing speed, - altitude where the stage stopped).
+- :func:`fuel_bound`: the bound of each scenario, for the settings in use.
+
+``baselines.programme`` designs the study's programme with the same kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softland_env.config import SCENARIO_KEYS
+from softland_env.params import EnvParams
+from softland_env.physics import EV_LEVEL, EV_STOP, advance_triggered, njit
+from softland_env.transition import episode_values_batch
+
+MAX_CYCLES = 5000
+
+#: Columns of :func:`physical_values`.
+PHYSICAL_COLUMNS = ("initial_mass", "initial_speed", "exhaust_velocity", "drag_area")
+
+
+@njit
+def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
+    """Fly the programme; returns ``(landing_speed, fuel_used, touchdown_time, stop_altitude,
+    ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground)."""
+    h, v, m, flow = h0, v0, m0, 0.0
+    t = 0.0
+    t_ign = -1.0
+    stop_altitude = -1.0
+    for _ in range(MAX_CYCLES):
+        t_before = t
+        h, v, m, flow, elapsed, events, stop, t_lit = advance_triggered(
+            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger if t_ign < 0 else 0.0,
+            flow_on,
+        )
+        t += elapsed
+        if t_lit >= 0.0 and t_ign < 0:
+            t_ign = t_before + t_lit
+        if (events & EV_STOP) != 0 and stop_altitude < 0:
+            stop_altitude = stop
+        if (events & EV_LEVEL) != 0:
+            return v, m0 - m, t, stop_altitude, t_ign
+    return -1.0, m0 - m, t, stop_altitude, t_ign
+
+
+@njit
+def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
+    """Signed miss of the programme: + landing speed [m/s], or - altitude [m] where it stopped."""
+    vk, _fuel, _t, stop_altitude, _ti = fly_programme(
+        h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on
+    )
+    if stop_altitude > 0.0:
+        return -stop_altitude
+    return vk
+
+
+@njit
+def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi):
+    """Trigger altitude in [lo, hi] [m] giving a zero-speed touchdown (bisection to 1e-9 m).
+
+    The miss decreases as the trigger rises (earlier ignition), from a hard landing at ``lo`` to a
+    stop above ground at ``hi``.
+    """
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-9:
+            break
+    return 0.5 * (lo + hi)
+
+
+@njit
+def _bound_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow, out_trigger, out_fuel):
+    for i in range(v0.shape[0]):
+        trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
+                             1.0, h0 - 1e-6)
+        out_trigger[i] = trig
+        _vk, fuel, _t, _s, _ti = fly_programme(
+            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow
+        )
+        out_fuel[i] = fuel
+
+
+def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:
+    """The physical values of each scenario (an (N, 5) array of deviations in SCENARIO_KEYS
+    order) under ``params``: an (N, 4) array, columns :data:`PHYSICAL_COLUMNS`, computed by the
+    env's own mapping (:func:`softland_env.transition.episode_values_batch`)."""
+    s = np.ascontiguousarray(np.asarray(scenarios, dtype=np.float64).reshape(-1, len(SCENARIO_KEYS)))
+    out = np.empty((s.shape[0], len(PHYSICAL_COLUMNS)))
+    episode_values_batch(params.kernel_vector(), s, out)
+    return out
+
+
+def fuel_bound(params: EnvParams, scenarios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Perfect-knowledge fuel floor [kg] per scenario, and the exact full-flow ignition altitude [m].
+
+    ``params``: the settings in use (the stage, its engine, the cycle); the bound depends on them.
+    Not a policy the env can run: the ignition is timed inside the cycle with the drawn parameters
+    known.
+    """
+    if not isinstance(params, EnvParams):
+        raise TypeError(f"params must be an EnvParams, got {type(params).__name__}")
+    p = physical_values(params, scenarios)
+    n = p.shape[0]
+    trig = np.empty(n)
+    fuel = np.empty(n)
+    _bound_batch(
+        params.initial_altitude, p[:, 1].copy(), p[:, 0].copy(), p[:, 2].copy(), p[:, 3].copy(),
+        params.gravity, params.dry_mass, params.dt, params.max_flow, trig, fuel,
+    )
+    return fuel, trig
+
+
+__all__ = ["PHYSICAL_COLUMNS", "fly_programme", "fuel_bound", "physical_values", "programme_miss",
+           "shoot_trigger"]

@@ -1,0 +1,99 @@
+"""Output files, written all or nothing: the one atomic writer of the project.
+
+Every result file (the harness's CSV and JSON, the leaderboard, the reproduction report, the
+figures) goes through :func:`atomic_write`: the content is written to a temporary file in the
+destination folder and renamed over the destination (``os.replace``, atomic on POSIX), so a crash
+or Ctrl-C mid-write leaves the previous file intact. The file gets the modes of a plain ``open``
+(``0o666`` less the umask), not the ``0o600`` of :func:`tempfile.mkstemp`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+__all__ = ["atomic_write", "default_file_mode", "save_figure", "write_json", "write_text"]
+
+
+def _umask() -> int:
+    try:  # Linux: read it without changing it (os.umask sets it, racing other threads)
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def default_file_mode() -> int:
+    """``0o666 & ~umask``: the mode ``open(path, "w")`` gives a new file."""
+    return 0o666 & ~_umask()
+
+
+def _temporary(path: Path, suffix: str = "") -> str:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    return tmp
+
+
+def _commit(tmp: str, path: Path) -> None:
+    os.chmod(tmp, default_file_mode())
+    os.replace(tmp, path)
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], mode: str = "w") -> Path:
+    """Write ``path`` all or nothing: ``write(f)`` fills a temporary file, renamed into place.
+
+    ``mode`` is ``"w"`` (text, UTF-8, newlines as written) or ``"wb"``. The parent folder is
+    created; the file ends with mode ``0o666 & ~umask``. Returns the path.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _temporary(path)
+    try:
+        if "b" in mode:
+            with open(tmp, mode) as f:
+                write(f)
+        else:
+            with open(tmp, mode, encoding="utf-8", newline="") as f:
+                write(f)
+        _commit(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """:func:`atomic_write` of a string."""
+    return atomic_write(path, lambda f: f.write(text))
+
+
+def write_json(path: str | os.PathLike, obj: Any, **dump_kwargs: Any) -> Path:
+    """:func:`atomic_write` of ``json.dump(obj, f, **dump_kwargs)``."""
+    return atomic_write(path, lambda f: json.dump(obj, f, **dump_kwargs))
+
+
+def save_figure(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> Path:
+    """Save a matplotlib figure all or nothing (the format is taken from ``path``'s suffix)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _temporary(path, suffix=path.suffix)
+    try:
+        fig.savefig(tmp, **savefig_kwargs)
+        _commit(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
