@@ -180,7 +180,7 @@ def reproduce(
         sc = make_scenarios(episodes, seed=s)
         r = fly_programme_batch(stage, sc, prog.ignition_altitude, prog.flow)
         spread.append({"seed": s, **summarize(r["landing_speed"], r["fuel_used"])})
-    strong = np.array([[STRONG_SCENARIO[k] for k in SCENARIO_KEYS]])
+    strong = np.array([[STRONG_SCENARIO.get(k, 0.0) for k in SCENARIO_KEYS]])
     strong_run = fly_lqr_in_cycle(stage, strong, trace_index=0)
     trace = dict(strong_run["trace"])
     trace["landing_speed"] = strong_run["landing_speed"]

@@ -20,7 +20,15 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from softland_env import transition as tr
-from softland_env.config import SCENARIO_KEYS, truncated_normals, validate_dispersion, validate_scenario
+from softland_env.config import (
+    N_SCENARIO,
+    SCENARIO_KEYS,
+    STUDY_KEYS,
+    as_scenario_array,
+    truncated_normals,
+    validate_dispersion,
+    validate_scenario,
+)
 from softland_env.params import EnvParams, make_params
 from softland_env.physics import HAVE_NUMBA, njit
 from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
@@ -239,7 +247,22 @@ def episode_record(
     return out
 
 
-def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state: np.ndarray, params: np.ndarray) -> None:
+#: Sensor-noise keys are integers below this (exact in a float64 state column).
+NOISE_KEY_BOUND = 2**52
+
+
+def draw_noise_key(rng: np.random.Generator) -> int:
+    """An episode's sensor-noise key, drawn from the env's generator after its scenario."""
+    return int(rng.integers(1, NOISE_KEY_BOUND))
+
+
+def initial_rows(
+    cfg: np.ndarray,
+    scenario: Mapping[str, float],
+    state: np.ndarray,
+    params: np.ndarray,
+    noise_key: int = 0,
+) -> None:
     """Fill one state row and one physical-values row for the start of an episode, in place.
 
     Through :func:`softland_env.transition.reset_rows_batch`, as every batch starts its episodes.
@@ -247,8 +270,9 @@ def initial_rows(cfg: np.ndarray, scenario: Mapping[str, float], state: np.ndarr
     s = validate_scenario(scenario)
     values = np.array([_scenario_values(s)], dtype=np.float64)
     tr.reset_rows_batch(
-        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_), np.zeros((1, 5)), cfg,
-        state.reshape(1, -1), params.reshape(1, -1), np.empty((1, 5)),
+        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_),
+        np.array([float(noise_key)]), np.zeros((1, N_SCENARIO)), cfg, state.reshape(1, -1),
+        params.reshape(1, -1), np.empty((1, N_SCENARIO)),
     )
 
 
@@ -294,7 +318,11 @@ class StageBatch:
         self.action_space = action_space()
         self.metadata = METADATA
         self.cfg = self.params.kernel_vector()
-        self.state = np.zeros((n, tr.N_STATE), dtype=np.float64)
+        self.state = np.zeros(
+            (n, tr.state_width(self.params.sensor_delay_cycles)), dtype=np.float64
+        )
+        #: Whether each episode draws a sensor-noise key (after its scenario, from its generator).
+        self.noisy = self.params.noisy
         #: Each env's physical values (``transition.P_*`` columns).
         self.physical = np.zeros((n, tr.N_PARAMS), dtype=np.float64)
         #: Each env's scenario: relative deviations in SCENARIO_KEYS order.
@@ -396,32 +424,43 @@ class StageBatch:
             new_rngs = [None if s is None else seeding.np_random(int(s)) for s in seeds]
         values = np.zeros((count, len(SCENARIO_KEYS)), dtype=np.float64)
         drawn = np.ones(count, dtype=np.bool_)
+        keys = np.zeros(count, dtype=np.float64)
         rngs, draw_counts = self.rngs, self._draw_counts
         for k, i in enumerate(index_array.tolist()):
             if new_rngs is not None and new_rngs[k] is not None:
                 rngs[i], self.rng_seeds[i] = new_rngs[k]
-            if fixed is not None and fixed[k] is not None:
-                values[k] = _scenario_values(fixed[k])
-                drawn[k] = False
-                continue
             rng = rngs[i]
             if rng is None:
                 rng = self.rng(i)
-            m = draw_counts[i]
-            if m:
-                truncated_normals(rng, m, values[k, :m])
-        self._fill(index_array, values, drawn)
+            if fixed is not None and fixed[k] is not None:
+                values[k] = _scenario_values(fixed[k])
+                drawn[k] = False
+            else:
+                m = draw_counts[i]
+                if m:
+                    truncated_normals(rng, m, values[k, :m])
+            if self.noisy:
+                keys[k] = draw_noise_key(rng)
+        self._fill(index_array, values, drawn, keys)
 
-    def reset_scenarios(self, scenarios: np.ndarray) -> None:
-        """Start every row on the given scenarios, an (N, 5) array of deviations (the harness)."""
-        rows = np.ascontiguousarray(scenarios, dtype=np.float64)
+    def reset_scenarios(self, scenarios: np.ndarray, noise_seeds: Sequence[int] | None = None) -> None:
+        """Start every row on the given scenarios, an (N, 7) or (N, 5) array of deviations (the
+        harness). With noisy sensors, row ``i``'s noise key is what a single env reset with
+        ``seed=noise_seeds[i]`` and this scenario draws, so both fly the same noise."""
+        rows = np.ascontiguousarray(as_scenario_array(scenarios))
         if rows.shape != (self.num_envs, len(SCENARIO_KEYS)):
             raise ValueError(f"scenarios must have shape ({self.num_envs}, {len(SCENARIO_KEYS)})")
-        self._fill(np.arange(self.num_envs), rows, np.zeros(self.num_envs, dtype=np.bool_))
+        keys = np.zeros(self.num_envs, dtype=np.float64)
+        if self.noisy:
+            if noise_seeds is None or len(noise_seeds) != self.num_envs:
+                raise ValueError(f"noisy sensors need {self.num_envs} noise seeds")
+            for i, seed in enumerate(noise_seeds):
+                keys[i] = draw_noise_key(seeding.np_random(int(seed))[0])
+        self._fill(np.arange(self.num_envs), rows, np.zeros(self.num_envs, dtype=np.bool_), keys)
 
-    def _fill(self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray) -> None:
+    def _fill(self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray, keys: np.ndarray) -> None:
         tr.reset_rows_batch(
-            indices, values, drawn, self._sigma_rows, self.cfg, self.state, self.physical,
+            indices, values, drawn, keys, self._sigma_rows, self.cfg, self.state, self.physical,
             self.scenarios,
         )
         self.initialized[indices] = True
@@ -485,9 +524,12 @@ class StageBatch:
         [m/s] at its next episode end.
         """
         if name == "sigma":
-            if not isinstance(value, Mapping) or set(value) != set(SCENARIO_KEYS):
-                raise ValueError(f"sigma must be a mapping of all of {list(SCENARIO_KEYS)}")
-            self.sigma[i] = validate_dispersion(value, 1.0)
+            if not isinstance(value, Mapping) or not set(STUDY_KEYS) <= set(value):
+                raise ValueError(
+                    f"sigma must be a mapping of all of {list(STUDY_KEYS)} (and optionally "
+                    f"{list(SCENARIO_KEYS[len(STUDY_KEYS):])}, else 0)"
+                )
+            self.sigma[i] = validate_dispersion({**dict.fromkeys(SCENARIO_KEYS, 0.0), **value}, 1.0)
             self._sigma_rows[i] = _scenario_values(self.sigma[i])
             self._draw_counts[i] = int(np.count_nonzero(self._sigma_rows[i]))
         elif name == "soft_landing_speed":

@@ -22,21 +22,85 @@ from __future__ import annotations
 
 import numpy as np
 
-from softland_env.config import SCENARIO_KEYS
+from softland_env.config import SCENARIO_KEYS, as_scenario_array
 from softland_env.params import EnvParams
-from softland_env.physics import EV_LEVEL, EV_STOP, advance_triggered, njit
+from softland_env.physics import (
+    EV_BURNOUT,
+    EV_LEVEL,
+    EV_STOP,
+    advance,
+    advance_engine,
+    advance_triggered,
+    njit,
+)
 from softland_env.transition import episode_values_batch
 
 MAX_CYCLES = 5000
 
 #: Columns of :func:`physical_values`.
-PHYSICAL_COLUMNS = ("initial_mass", "initial_speed", "exhaust_velocity", "drag_area")
+PHYSICAL_COLUMNS = (
+    "initial_mass", "initial_speed", "exhaust_velocity", "drag_area", "ignition_delay",
+    "engine_time_constant",
+)
 
 
 @njit
-def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
+def _fly_engine_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
+                          delay, lag):
+    """:func:`fly_programme` with the engine's ignition delay [s] and lag [s]: the command is
+    given the instant the altitude crosses ``trigger``, thrust starts ``delay`` later (located
+    inside the cycle) and the flow follows ``flow_on`` with the lag."""
+    h, v, m = h0, v0, m0
+    t = 0.0
+    stop_altitude = -1.0
+    if h > trigger:
+        for _ in range(MAX_CYCLES):
+            h, v, m, _f, elapsed, events, _s = advance(
+                h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, trigger, 1
+            )
+            t += elapsed
+            if (events & EV_LEVEL) != 0:
+                break
+    t_ign = t
+    remaining = delay
+    while remaining > 0.0:
+        step = min(dt, remaining)
+        h, v, m, _f, elapsed, events, _s = advance(
+            h, v, m, 0.0, step, beta, drag_area, gravity, dry_mass, 0.0, 1
+        )
+        t += elapsed
+        remaining -= step
+        if (events & EV_LEVEL) != 0:
+            return v, m0 - m, t, stop_altitude, t_ign
+    flow = 0.0 if lag > 0.0 else flow_on
+    command = flow_on
+    for _ in range(MAX_CYCLES):
+        h, v, m, flow, elapsed, events, stop, _lit = advance_engine(
+            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, 0.0, 1, command, lag
+        )
+        t += elapsed
+        if (events & EV_STOP) != 0 and stop_altitude < 0:
+            stop_altitude = stop
+        if (events & EV_LEVEL) != 0:
+            return v, m0 - m, t, stop_altitude, t_ign
+        if (events & (EV_STOP | EV_BURNOUT)) != 0:
+            command = 0.0
+            flow = 0.0
+    return -1.0, m0 - m, t, stop_altitude, t_ign
+
+
+@njit
+def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay=0.0,
+                  lag=0.0):
     """Fly the programme; returns ``(landing_speed, fuel_used, touchdown_time, stop_altitude,
-    ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground)."""
+    ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground).
+
+    ``delay`` [s], ``lag`` [s]: the engine's ignition delay and time constant (0: the study's
+    engine, thrust the instant of the trigger)."""
+    if delay > 0.0 or lag > 0.0:
+        return _fly_engine_programme(
+            h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag
+        )
     h, v, m, flow = h0, v0, m0, 0.0
     t = 0.0
     t_ign = -1.0
@@ -58,26 +122,32 @@ def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, f
 
 
 @njit
-def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on):
-    """Signed miss of the programme: + landing speed [m/s], or - altitude [m] where it stopped."""
+def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
+                   delay=0.0, lag=0.0, target_speed=0.0):
+    """Signed miss of the programme against a touchdown at ``target_speed`` [m/s]: + the excess
+    landing speed [m/s], or - (the altitude [m] where it stopped + the target)."""
     vk, _fuel, _t, stop_altitude, _ti = fly_programme(
-        h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on
+        h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag
     )
     if stop_altitude > 0.0:
-        return -stop_altitude
-    return vk
+        return -stop_altitude - target_speed
+    return vk - target_speed
 
 
 @njit
-def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi):
-    """Trigger altitude in [lo, hi] [m] giving a zero-speed touchdown (bisection to 1e-9 m).
+def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi, delay=0.0,
+                  lag=0.0, target_speed=0.0):
+    """Trigger altitude in [lo, hi] [m] giving a touchdown at ``target_speed`` (default 0)
+    (bisection to 1e-9 m).
 
     The miss decreases as the trigger rises (earlier ignition), from a hard landing at ``lo`` to a
     stop above ground at ``hi``.
     """
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on) > 0.0:
+        miss = programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on,
+                              delay, lag, target_speed)
+        if miss > 0.0:
             lo = mid
         else:
             hi = mid
@@ -87,43 +157,60 @@ def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, l
 
 
 @njit
-def _bound_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow, out_trigger, out_fuel):
+def _bound_batch(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
+                 out_trigger, out_fuel):
     for i in range(v0.shape[0]):
         trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
-                             1.0, h0 - 1e-6)
+                             1.0, h0 - 1e-6, delay[i], lag[i], target[i])
         out_trigger[i] = trig
         _vk, fuel, _t, _s, _ti = fly_programme(
-            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow
+            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow, delay[i],
+            lag[i],
         )
         out_fuel[i] = fuel
 
 
 def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:
-    """The physical values of each scenario (an (N, 5) array of deviations in SCENARIO_KEYS
-    order) under ``params``: an (N, 4) array, columns :data:`PHYSICAL_COLUMNS`, computed by the
-    env's own mapping (:func:`softland_env.transition.episode_values_batch`)."""
-    s = np.ascontiguousarray(np.asarray(scenarios, dtype=np.float64).reshape(-1, len(SCENARIO_KEYS)))
+    """The physical values of each scenario (an (N, 7) or (N, 5) array of deviations in
+    SCENARIO_KEYS order) under ``params``: an (N, 6) array, columns :data:`PHYSICAL_COLUMNS`,
+    computed by the env's own mapping (:func:`softland_env.transition.episode_values_batch`)."""
+    s = np.ascontiguousarray(as_scenario_array(np.atleast_2d(np.asarray(scenarios, dtype=np.float64))))
+    if s.ndim != 2 or s.shape[1] != len(SCENARIO_KEYS):
+        raise ValueError(f"scenarios must have {len(SCENARIO_KEYS)} (or 5) columns, got {s.shape}")
     out = np.empty((s.shape[0], len(PHYSICAL_COLUMNS)))
     episode_values_batch(params.kernel_vector(), s, out)
     return out
 
 
-def fuel_bound(params: EnvParams, scenarios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fuel_bound(
+    params: EnvParams, scenarios: np.ndarray, landing_speed: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Perfect-knowledge fuel floor [kg] per scenario, and the exact full-flow ignition altitude [m].
 
     ``params``: the settings in use (the stage, its engine, the cycle); the bound depends on them.
     Not a policy the env can run: the ignition is timed inside the cycle with the drawn parameters
-    known.
+    known (the drawn ignition delay and engine lag included; sensors do not enter). With
+    ``landing_speed`` [m/s] (per scenario; NaN or negative counts as 0), the floor of a touchdown
+    at that speed instead of at zero: the same-speed bound, which no policy landing at that speed
+    beats (it keeps the momentum a zero-speed landing pays fuel to remove).
     """
     if not isinstance(params, EnvParams):
         raise TypeError(f"params must be an EnvParams, got {type(params).__name__}")
     p = physical_values(params, scenarios)
     n = p.shape[0]
+    if landing_speed is None:
+        target = np.zeros(n)
+    else:
+        target = np.asarray(landing_speed, dtype=np.float64).reshape(-1)
+        if target.shape != (n,):
+            raise ValueError(f"landing_speed must have {n} entries, got {target.shape}")
+        target = np.where(np.isfinite(target) & (target > 0.0), target, 0.0)
     trig = np.empty(n)
     fuel = np.empty(n)
     _bound_batch(
         params.initial_altitude, p[:, 1].copy(), p[:, 0].copy(), p[:, 2].copy(), p[:, 3].copy(),
-        params.gravity, params.dry_mass, params.dt, params.max_flow, trig, fuel,
+        p[:, 4].copy(), p[:, 5].copy(), target, params.gravity, params.dry_mass, params.dt,
+        params.max_flow, trig, fuel,
     )
     return fuel, trig
 

@@ -13,17 +13,26 @@ from collections.abc import Mapping
 
 import numpy as np
 
-#: The five dispersed variables, in the order they are drawn.
-SCENARIO_KEYS: tuple[str, ...] = ("mass", "speed", "cx", "density", "beta")
+#: The dispersed variables, in the order they are drawn: the study's five, then the engine's
+#: ignition delay and time constant (relative deviations of the ``ignition_delay`` and
+#: ``engine_time_constant`` settings; 0 in the study).
+SCENARIO_KEYS: tuple[str, ...] = (
+    "mass", "speed", "cx", "density", "beta", "ignition_delay", "engine_time_constant"
+)
+#: The study's five: a scenario array of 5 columns means these, the others 0.
+STUDY_KEYS: tuple[str, ...] = SCENARIO_KEYS[:5]
+N_SCENARIO = len(SCENARIO_KEYS)
 
 #: The study's dispersion: one standard deviation of each relative deviation (+-5 % and +-1 % are
-#: +-4 sigma).
+#: +-4 sigma). The engine's variables are not dispersed in the study.
 STUDY_DISPERSION: dict[str, float] = {
     "mass": 0.0125,
     "speed": 0.0125,
     "cx": 0.0125,
     "density": 0.0125,
     "beta": 0.0025,
+    "ignition_delay": 0.0,
+    "engine_time_constant": 0.0,
 }
 
 #: Draws are truncated at this many standard deviations, as in the study.
@@ -118,3 +127,15 @@ def sample_scenarios(
             scenario[key] = float(row[j] * sigma[key])
         out.append(scenario)
     return out[0] if n is None else out
+
+
+def as_scenario_array(scenarios: object) -> np.ndarray:
+    """An (N, 7) float64 array of deviations from an (N, 7) or (N, 5) one (the study's five
+    columns; the engine's are then 0). Other shapes are returned as they are, for the caller's
+    own error message."""
+    arr = np.asarray(scenarios, dtype=np.float64)
+    if arr.ndim == 2 and arr.shape[1] == len(STUDY_KEYS):
+        out = np.zeros((arr.shape[0], N_SCENARIO), dtype=np.float64)
+        out[:, : len(STUDY_KEYS)] = arr
+        return out
+    return arr

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from softland_env import transition as tr
-from softland_env.batch import check_action_value, episode_record, initial_rows
+from softland_env.batch import check_action_value, draw_noise_key, episode_record, initial_rows
 from softland_env.config import SCENARIO_KEYS, sample_scenarios, validate_scenario
 from softland_env.params import EnvParams, make_params
 from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
@@ -127,7 +127,13 @@ class SoftLandingEnv(gym.Env):
     | `design_flow`        | 305.0            | flow of the study's design programme [kg/s]         |
     | `dt`                 | 0.04             | control and measurement cycle [s]                   |
     | `substeps`           | 1                | RK4 steps per cycle (events located regardless)     |
-    | `dispersion`         | the study's      | dict of sigma per variable (relative)               |
+    | `ignition_delay`     | 0.0              | thrust onset this long [s] after the start of the cycle the engine is lit in |
+    | `engine_time_constant` | 0.0            | first-order lag [s] of the flow after onset          |
+    | `altimeter_noise`    | 0.0              | sigma [m] of the white noise on the measured altitude |
+    | `velocimeter_noise`  | 0.0              | sigma [m/s] of the white noise on the measured speed |
+    | `accelerometer_noise` | 0.0             | sigma [m/s^2] of the white noise on the accelerometer |
+    | `sensor_delay`       | 0.0              | age [s] of the measurements (a multiple of `dt`)    |
+    | `dispersion`         | the study's      | dict of sigma per variable (relative; `ignition_delay` and `engine_time_constant` 0) |
     | `dispersion_scale`   | 1.0              | factor on all sigmas: 0 for none, 2 for robustness  |
     | `max_ignitions`      | 1                | how many times the engine can be lit                |
     | `max_time`           | 60.0             | time limit [s] (truncation)                         |
@@ -171,7 +177,7 @@ class SoftLandingEnv(gym.Env):
         self._cfg = self.params.kernel_vector()
         self.action_space = action_space()
         self.observation_space = observation_space()
-        self._state = np.zeros(tr.N_STATE, dtype=np.float64)
+        self._state = np.zeros(tr.state_width(self.params.sensor_delay_cycles), dtype=np.float64)
         self._physical = np.zeros(tr.N_PARAMS, dtype=np.float64)
         self.scenario: dict[str, float] = {k: 0.0 for k in SCENARIO_KEYS}
         self._done = True
@@ -210,7 +216,8 @@ class SoftLandingEnv(gym.Env):
         else:
             scenario = sample_scenarios(self.np_random, self.sigma)
         self.scenario = scenario
-        initial_rows(self._cfg, scenario, self._state, self._physical)
+        key = draw_noise_key(self.np_random) if self.params.noisy else 0
+        initial_rows(self._cfg, scenario, self._state, self._physical, key)
         self._done = False
         if self.render_mode == "human":
             self.render()

@@ -29,6 +29,7 @@ from softland_env import transition as tr
 from softland_env.batch import StageBatch, checked_actions
 from softland_env.config import (
     SCENARIO_KEYS,
+    as_scenario_array,
     truncated_normals,
     validate_dispersion,
     validate_scenario,
@@ -52,7 +53,7 @@ def make_scenarios(
     dispersion_scale: float = 1.0,
     dispersion: Mapping[str, float] | None = None,
 ) -> np.ndarray:
-    """A fixed scenario set: an (n, 5) array of relative deviations, columns in SCENARIO_KEYS order.
+    """A fixed scenario set: an (n, 7) array of relative deviations, columns in SCENARIO_KEYS order.
 
     The set is a pure function of (split or seed, n, dispersion): the same arguments give the same
     array on any machine. Sets with different ``dispersion_scale`` and the same seed hold the same
@@ -82,7 +83,9 @@ def scenarios_to_dicts(scenarios: np.ndarray) -> list[dict[str, float]]:
 
 def scenarios_from_dicts(items: Sequence[Mapping[str, float]]) -> np.ndarray:
     rows = [validate_scenario(s) for s in items]
-    return np.array([[r[k] for k in SCENARIO_KEYS] for r in rows], dtype=np.float64).reshape(-1, 5)
+    return np.array([[r[k] for k in SCENARIO_KEYS] for r in rows], dtype=np.float64).reshape(
+        -1, len(SCENARIO_KEYS)
+    )
 
 
 def load_scenario_file(path: str | os.PathLike) -> np.ndarray:
@@ -266,6 +269,7 @@ def evaluate(
     env_kwargs: Mapping[str, Any] | None = None,
     deterministic: bool = True,
     fuel_bound: np.ndarray | None = None,
+    noise_seed: int = 0,
     progress: bool = False,
 ) -> EvaluationResult:
     """Fly ``policy`` on every scenario through the env's 0.04 s cycle, all as one batch.
@@ -275,7 +279,8 @@ def evaluate(
     policy:
         see the module docstring.
     scenarios:
-        (N, 5) array or a list of scenario dicts; default: the 1000-scenario test set.
+        (N, 7) array (or (N, 5), the study's five) or a list of scenario dicts; default: the
+        1000-scenario test set.
     params, stage, env_kwargs:
         the env's settings: an :class:`~softland_env.params.EnvParams`, and/or overrides of its
         fields (``env_kwargs={"max_ignitions": 2}``), as for ``gymnasium.make("SoftLanding-v0",
@@ -283,6 +288,10 @@ def evaluate(
     fuel_bound:
         per-scenario fuel floor [kg] (:func:`softland_env.bound.fuel_bound`); adds
         ``fuel_bound_ratio`` to the summary.
+    noise_seed:
+        with noisy sensors, episode ``i`` flies the noise of a single env reset with
+        ``seed=noise_seed + i`` and ``options={"scenario": scenario i}`` (the scenario sets stay
+        pure functions of split, n and dispersion; the noise, of this seed).
     progress:
         show a progress bar over the episodes.
     """
@@ -290,11 +299,11 @@ def evaluate(
         scenarios = make_scenarios()
     elif not isinstance(scenarios, np.ndarray):
         scenarios = scenarios_from_dicts(scenarios)
-    scenarios = np.asarray(scenarios, dtype=np.float64)
+    scenarios = as_scenario_array(scenarios)
     if scenarios.ndim != 2 or scenarios.shape[1] != len(SCENARIO_KEYS) or scenarios.shape[0] < 1:
         raise ValueError(
-            f"scenarios must be an (N, {len(SCENARIO_KEYS)}) array, N >= 1, columns "
-            f"{list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; got shape "
+            f"scenarios must be an (N, {len(SCENARIO_KEYS)}) array (or (N, 5): the study's five), "
+            f"N >= 1, columns {list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; got shape "
             f"{scenarios.shape}"
         )
     for j, key in enumerate(SCENARIO_KEYS):
@@ -304,7 +313,7 @@ def evaluate(
     settings = make_params(params, stage=stage, **dict(env_kwargs or {}))
     n = scenarios.shape[0]
     batch = StageBatch(n, settings)
-    batch.reset_scenarios(scenarios)
+    batch.reset_scenarios(scenarios, noise_seeds=range(int(noise_seed), int(noise_seed) + n))
     obs = np.zeros((n, tr.N_OBS), dtype=np.float32)
     batch.observe(obs)
     rewards = np.zeros(n)

@@ -86,6 +86,29 @@ class EnvParams:
     shaping_weight: float = setting(
         0.1, "s/m", "weight of the potential-based shaping (0: none)", "finite"
     )
+    # -- engine dynamics (SoftLandingHard-v0; 0 in the study) --------------------------------
+    ignition_delay: float = setting(
+        0.0, "s", "thrust onset this long after the start of the cycle the engine is lit in",
+        "non_negative",
+    )
+    engine_time_constant: float = setting(
+        0.0, "s", "first-order lag of the flow after onset, dq/dt = (q_cmd - q) / tau",
+        "non_negative",
+    )
+    # -- sensors (SoftLandingHard-v0; perfect in the study) -----------------------------------
+    altimeter_noise: float = setting(
+        0.0, "m", "sigma of the white noise on the measured altitude", "non_negative"
+    )
+    velocimeter_noise: float = setting(
+        0.0, "m/s", "sigma of the white noise on the measured speed", "non_negative"
+    )
+    accelerometer_noise: float = setting(
+        0.0, "m/s^2", "sigma of the white noise on the accelerometer", "non_negative"
+    )
+    sensor_delay: float = setting(
+        0.0, "s", "age of the measurements in the observation (a multiple of dt)", "non_negative",
+        kernel=False,
+    )
     # -- the dispersion (read when an episode's scenario is drawn) ----------------------------
     dispersion: Any = setting(
         None, "-", "sigma of each relative deviation (default: the study's)", kernel=False,
@@ -128,6 +151,11 @@ class EnvParams:
             )
         if self.min_flow > self.max_flow:
             raise ValueError(f"min_flow ({self.min_flow}) must not exceed max_flow ({self.max_flow})")
+        cycles = self.sensor_delay / self.dt
+        if abs(cycles - round(cycles)) > 1e-9 * max(1.0, cycles):
+            raise ValueError(
+                f"sensor_delay must be a multiple of dt ({self.dt} s), got {self.sensor_delay!r}"
+            )
 
     # -- construction ----------------------------------------------------------------------------
 
@@ -146,6 +174,9 @@ class EnvParams:
         unknown = sorted(set(changes) - set(known))
         if unknown:
             raise ValueError(f"unknown setting(s) {unknown}; known: {sorted(known)}")
+        dispersion = changes.get("dispersion")
+        if isinstance(dispersion, Mapping):  # a partial dict changes only the sigmas it names
+            changes["dispersion"] = {**dict(self.dispersion), **dict(dispersion)}
         return replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
@@ -159,6 +190,30 @@ class EnvParams:
     def drag_area(self) -> float:
         """cx * S / 2 [m^2] at the design values."""
         return 0.5 * self.drag_coefficient * self.reference_area
+
+    @property
+    def sensor_delay_cycles(self) -> int:
+        """``sensor_delay`` in cycles."""
+        return int(round(self.sensor_delay / self.dt))
+
+    @property
+    def noisy(self) -> bool:
+        """Whether any sensor has noise (each episode then draws a noise key)."""
+        return (self.altimeter_noise + self.velocimeter_noise + self.accelerometer_noise) > 0
+
+    @property
+    def measured(self) -> bool:
+        """Whether the observation differs from the truth (noisy or late sensors)."""
+        return self.noisy or self.sensor_delay_cycles > 0
+
+    @property
+    def engine_dynamics(self) -> bool:
+        """Whether the engine can have an ignition delay or a lag in some episode."""
+        sigma = self.sigma
+        return (
+            self.ignition_delay > 0 or self.engine_time_constant > 0
+            or sigma["ignition_delay"] > 0 or sigma["engine_time_constant"] > 0
+        )
 
     @property
     def sigma(self) -> dict[str, float]:
@@ -180,6 +235,9 @@ DERIVED: dict[str, Callable[[EnvParams], float]] = {
     "inv_max_flow": lambda p: 1.0 / p.max_flow,
     "inv_max_ignitions": lambda p: 1.0 / p.max_ignitions,
     "drag_area": lambda p: p.drag_area,
+    "sensor_delay_cycles": lambda p: p.sensor_delay_cycles,
+    "measured": lambda p: float(p.measured),
+    "engine_dynamics": lambda p: float(p.engine_dynamics),
 }
 KERNEL_LAYOUT: tuple[str, ...] = KERNEL_FIELDS + tuple(DERIVED)
 N_CFG = len(KERNEL_LAYOUT)

@@ -38,6 +38,8 @@ as plain Python otherwise: the same source serves both, so the results agree to 
 
 from __future__ import annotations
 
+import math
+
 from softland_env._jit import HAVE_NUMBA, njit, njit_parallel
 
 # The study's air-density polynomial, rho(h) = R0 + R1 k + R2 k^2 + R3 k^3 [kg/m^3], k = h / 1000 m.
@@ -76,43 +78,78 @@ def specific_force(h, v, m, flow, beta, drag_area):
 
 
 @njit
-def rk4(h, v, m, flow, tau, beta, drag_area, gravity):
-    """One classical RK4 step of length ``tau`` [s] at constant ``flow`` [kg/s]. Mass is exact."""
-    thrust = beta * flow
+def lagged_flow(flow, command, lag, t):
+    """Flow [kg/s] ``t`` [s] after a point where it was ``flow``, following a first-order lag of
+    time constant ``lag`` [s] towards ``command`` (dq/dt = (command - q) / lag); constant if
+    ``lag == 0``. The lag's exact solution."""
+    if lag > 0.0:
+        return command + (flow - command) * math.exp(-t / lag)
+    return flow
+
+
+@njit
+def lagged_mass(m, flow, command, lag, t):
+    """Mass [kg] ``t`` [s] on, burning :func:`lagged_flow` (its exact integral)."""
+    if lag > 0.0:
+        return m - command * t + (flow - command) * lag * math.expm1(-t / lag)
+    return m - t * flow
+
+
+@njit
+def rk4(h, v, m, flow, tau, beta, drag_area, gravity, command=0.0, lag=0.0):
+    """One classical RK4 step of length ``tau`` [s]. Mass is exact.
+
+    At constant ``flow`` [kg/s] when ``lag == 0``; otherwise the flow follows the engine's lag
+    from ``flow`` towards ``command`` and the thrust at each RK4 stage is ``beta`` times the lag's
+    exact flow at that instant, with the exact mass (:func:`lagged_flow`, :func:`lagged_mass`).
+    """
     half = 0.5 * tau
-    m_half = m - half * flow
-    m_end = m - tau * flow
+    if lag > 0.0:
+        thrust = beta * flow
+        thrust_half = beta * lagged_flow(flow, command, lag, half)
+        thrust_end = beta * lagged_flow(flow, command, lag, tau)
+        m_half = lagged_mass(m, flow, command, lag, half)
+        m_end = lagged_mass(m, flow, command, lag, tau)
+    else:
+        thrust = beta * flow
+        thrust_half = thrust
+        thrust_end = thrust
+        m_half = m - half * flow
+        m_end = m - tau * flow
     a1 = acceleration(h, v, m, thrust, drag_area, gravity)
     v2 = v + half * a1
-    a2 = acceleration(h - half * v, v2, m_half, thrust, drag_area, gravity)
+    a2 = acceleration(h - half * v, v2, m_half, thrust_half, drag_area, gravity)
     v3 = v + half * a2
-    a3 = acceleration(h - half * v2, v3, m_half, thrust, drag_area, gravity)
+    a3 = acceleration(h - half * v2, v3, m_half, thrust_half, drag_area, gravity)
     v4 = v + tau * a3
-    a4 = acceleration(h - tau * v3, v4, m_end, thrust, drag_area, gravity)
+    a4 = acceleration(h - tau * v3, v4, m_end, thrust_end, drag_area, gravity)
     h_new = h - tau * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
     v_new = v + tau * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
     return h_new, v_new, m_end
 
 
 @njit
-def locate(h, v, m, flow, t_max, beta, drag_area, gravity, on_speed, level):
+def locate(h, v, m, flow, t_max, beta, drag_area, gravity, on_speed, level, command=0.0, lag=0.0):
     """Time in (0, t_max] at which the RK4 solution from (h, v, m) crosses an event surface.
 
     ``on_speed`` False: the altitude reaches ``level``; True: the speed reaches 0. The caller
     guarantees a sign change over [0, t_max]. Bracketed Newton: quadratic where the crossing is
     transversal, bisection where it is tangent (a perfect hoverslam has h and v vanish together).
+    ``command``, ``lag``: the engine's lag, as for :func:`rk4`.
     """
     lo = 0.0
     hi = t_max
     g0 = v if on_speed else h - level
-    h1, v1, _ = rk4(h, v, m, flow, t_max, beta, drag_area, gravity)
+    h1, v1, _ = rk4(h, v, m, flow, t_max, beta, drag_area, gravity, command, lag)
     g1 = v1 if on_speed else h1 - level
     tau = t_max * g0 / (g0 - g1) if g0 != g1 else t_max
     thrust = beta * flow
     for _ in range(_LOCATE_MAX_ITER):
-        hh, vv, mm = rk4(h, v, m, flow, tau, beta, drag_area, gravity)
+        hh, vv, mm = rk4(h, v, m, flow, tau, beta, drag_area, gravity, command, lag)
         if on_speed:
             val = vv
+            if lag > 0.0:
+                thrust = beta * lagged_flow(flow, command, lag, tau)
             slope = acceleration(hh, vv, mm, thrust, drag_area, gravity)
         else:
             val = hh - level
@@ -131,8 +168,31 @@ def locate(h, v, m, flow, t_max, beta, drag_area, gravity, on_speed, level):
 
 
 @njit
+def _burnout_time(m, flow, command, lag, dry_mass, t_max):
+    """Time in (0, t_max] at which the lagged burn reaches ``dry_mass`` (Newton on the exact mass,
+    which falls monotonically)."""
+    lo = 0.0
+    hi = t_max
+    tau = 0.5 * t_max
+    for _ in range(_LOCATE_MAX_ITER):
+        val = lagged_mass(m, flow, command, lag, tau) - dry_mass
+        if val > 0.0:
+            lo = tau
+        else:
+            hi = tau
+        if abs(val) < _LOCATE_TOL or hi - lo < 1e-14:
+            break
+        rate = lagged_flow(flow, command, lag, tau)
+        nxt = tau + val / rate if rate > 0.0 else 0.5 * (lo + hi)
+        if not (lo < nxt < hi):
+            nxt = 0.5 * (lo + hi)
+        tau = nxt
+    return tau
+
+
+@njit
 def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps):
-    """Advance the stage by one control cycle ``dt`` [s] at commanded ``flow`` [kg/s].
+    """Advance the stage by one control cycle ``dt`` [s] at constant ``flow`` [kg/s].
 
     Events inside the cycle are located (see the module docstring). On the altitude event the
     function returns at once, with ``h == level`` exactly, so the caller can act (touchdown ends the
@@ -141,51 +201,85 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
     Returns ``(h, v, m, flow, elapsed, events, stop_altitude)``: the new state, the flow after the
     cycle (0 if the engine shut down), the time actually advanced [s] (``dt`` unless the altitude
     event stopped it), the bitwise OR of the ``EV_*`` events that happened, and the altitude [m] at
-    the instant the speed reached 0 with the engine on (-1 if it did not).
+    the instant the speed reached 0 with the engine on (-1 if it did not). :func:`advance_engine`
+    with no lag.
+    """
+    h, v, m, flow, elapsed, events, stop_altitude, _lit = advance_engine(
+        h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps, 0.0, 0.0
+    )
+    return h, v, m, flow, elapsed, events, stop_altitude
+
+
+@njit
+def advance_engine(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps, command,
+                   lag):
+    """:func:`advance` with the engine's lag: the flow follows ``command`` [kg/s] with time
+    constant ``lag`` [s] (``lag == 0``: constant ``flow``, ``command`` unused).
+
+    With a lag the engine counts as lit while ``command > 0``, even at zero flow (the instant of
+    thrust onset); shutdown (at zero speed, at burnout) is instantaneous. Returns :func:`advance`'s
+    tuple plus the time [s] the engine was lit during the call.
     """
     events = 0
     elapsed = 0.0
+    lit_time = 0.0
     stop_altitude = -1.0
     sub = dt / substeps
+    lagging = lag > 0.0
     for _ in range(substeps):
         t_left = sub
         while t_left > 0.0:
-            if flow > 0.0 and v <= 0.0:  # engine lit while not descending: shuts down at once
+            lit = flow > 0.0 or (lagging and command > 0.0)
+            if lit and v <= 0.0:  # engine lit while not descending: shuts down at once
                 flow = 0.0
+                command = 0.0
                 events |= EV_STOP
                 stop_altitude = h
                 continue
-            if flow > 0.0 and m <= dry_mass:
+            if lit and m <= dry_mass:
                 flow = 0.0
+                command = 0.0
                 events |= EV_BURNOUT
                 continue
-            h1, v1, m1 = rk4(h, v, m, flow, t_left, beta, drag_area, gravity)
+            h1, v1, m1 = rk4(h, v, m, flow, t_left, beta, drag_area, gravity, command, lag)
             tau = t_left
             kind = 0
-            if flow > 0.0 and v1 <= 0.0:
+            if lit and v1 <= 0.0:
                 # With thrust the speed turns negative and the altitude rises again, so a
                 # touchdown can hide inside the cycle even when h1 > level: look up to the stop.
-                t_stop = locate(h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0)
-                h_stop, _v, _m = rk4(h, v, m, flow, t_stop, beta, drag_area, gravity)
+                t_stop = locate(h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0,
+                                command, lag)
+                h_stop, _v, _m = rk4(h, v, m, flow, t_stop, beta, drag_area, gravity, command, lag)
                 if h_stop <= level:
-                    tau = locate(h, v, m, flow, t_stop, beta, drag_area, gravity, False, level)
+                    tau = locate(h, v, m, flow, t_stop, beta, drag_area, gravity, False, level,
+                                 command, lag)
                     kind = EV_LEVEL
                 else:
                     tau = t_stop
                     kind = EV_STOP
             elif h1 <= level:
-                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level)
+                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level,
+                             command, lag)
                 kind = EV_LEVEL
-            if flow > 0.0 and m1 < dry_mass:
-                t_burnout = (m - dry_mass) / flow
+            if lit and m1 < dry_mass:
+                if lagging:
+                    t_burnout = _burnout_time(m, flow, command, lag, dry_mass, t_left)
+                else:
+                    t_burnout = (m - dry_mass) / flow
                 if kind == 0 or t_burnout < tau:
                     tau = t_burnout
                     kind = EV_BURNOUT
+            if lit:
+                lit_time += tau
             if kind == 0:
                 h, v, m = h1, v1, m1
+                if lagging:
+                    flow = lagged_flow(flow, command, lag, t_left)
                 elapsed += t_left
                 break
-            h, v, m = rk4(h, v, m, flow, tau, beta, drag_area, gravity)
+            h, v, m = rk4(h, v, m, flow, tau, beta, drag_area, gravity, command, lag)
+            if lagging:
+                flow = lagged_flow(flow, command, lag, tau)
             elapsed += tau
             t_left -= tau
             events |= kind
@@ -193,16 +287,15 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
                 # a touchdown located at the very instant of a stop can come out at -1e-11 m/s
                 if v < 0.0:
                     v = 0.0
-                return level, v, m, flow, elapsed, events, stop_altitude
+                return level, v, m, flow, elapsed, events, stop_altitude, lit_time
             flow = 0.0
+            command = 0.0
             if kind == EV_STOP:
                 v = 0.0
                 stop_altitude = h
             else:
                 m = dry_mass
-    return h, v, m, flow, elapsed, events, stop_altitude
-
-
+    return h, v, m, flow, elapsed, events, stop_altitude, lit_time
 
 
 @njit
@@ -250,6 +343,9 @@ __all__ = [
     "RHO_COEFFS",
     "acceleration",
     "advance",
+    "advance_engine",
+    "lagged_flow",
+    "lagged_mass",
     "advance_triggered",
     "air_density",
     "locate",

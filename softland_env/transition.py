@@ -16,12 +16,15 @@ import math
 
 import numpy as np
 
+from softland_env.config import N_SCENARIO
 from softland_env.params import N_CFG, slot
 from softland_env.physics import (
     EV_LEVEL,
+    EV_BURNOUT,
     EV_STOP,
     HAVE_NUMBA,
     advance,
+    advance_engine,
     njit,
     njit_parallel,
     specific_force,
@@ -41,14 +44,27 @@ S_STOP_ALTITUDE = 9  # altitude where the speed reached 0 with the engine on [m]
 S_BURN_TIME = 10  # time with the engine lit [s]
 S_LANDING_SPEED = 11  # speed at touchdown [m/s], -1 before
 S_LANDING_BOUND = 12  # best landing speed still reachable [m/s] (reward shaping potential)
-N_STATE = 13
+S_ENGINE = 13  # ENGINE_OFF, ENGINE_STARTING (commanded lit, thrust not yet on) or ENGINE_RUNNING
+S_COMMAND = 14  # commanded flow [kg/s] while starting or running, 0 when off
+S_ONSET_TIME = 15  # instant of thrust onset [s] while starting, -1 otherwise
+S_NOISE_KEY = 16  # the episode's sensor-noise key (an integer below 2**52), 0 without noise
+S_STEP = 17  # cycles since the start of the episode
+S_HISTORY = 18  # ring buffer of the true (h, v, accelerometer), sensor_delay_cycles + 1 slots
+#: Width of a state row without sensor delay; :func:`state_width` in general.
+N_STATE = S_HISTORY + 3
+
+ENGINE_OFF = 0.0
+ENGINE_STARTING = 1.0
+ENGINE_RUNNING = 2.0
 
 # Scenario row.
 P_EXHAUST_VELOCITY = 0  # beta [m/s]
 P_DRAG_AREA = 1  # cx * S / 2 * density factor [m^2]
 P_INITIAL_MASS = 2  # [kg]
 P_INITIAL_SPEED = 3  # [m/s]
-N_PARAMS = 4
+P_IGNITION_DELAY = 4  # [s] from the command to thrust onset
+P_ENGINE_TIME_CONSTANT = 5  # [s] of the flow's first-order lag
+N_PARAMS = 6
 
 # Settings: slots of EnvParams.kernel_vector(), generated from the fields of EnvParams.
 C_GRAVITY = slot("gravity")
@@ -72,6 +88,19 @@ C_INITIAL_SPEED = slot("initial_speed")
 C_INITIAL_MASS = slot("initial_mass")
 C_EXHAUST_VELOCITY = slot("exhaust_velocity")
 C_DRAG_AREA = slot("drag_area")
+C_IGNITION_DELAY = slot("ignition_delay")
+C_ENGINE_TIME_CONSTANT = slot("engine_time_constant")
+C_ALTIMETER_NOISE = slot("altimeter_noise")
+C_VELOCIMETER_NOISE = slot("velocimeter_noise")
+C_ACCELEROMETER_NOISE = slot("accelerometer_noise")
+C_SENSOR_DELAY_CYCLES = slot("sensor_delay_cycles")
+C_MEASURED = slot("measured")  # 1 when the sensors are noisy or late, else 0 (v0's fast path)
+C_ENGINE_DYNAMICS = slot("engine_dynamics")  # 1 with an ignition delay or a lag, else 0
+
+
+def state_width(sensor_delay_cycles: int) -> int:
+    """Width of a state row whose measurements are ``sensor_delay_cycles`` cycles late."""
+    return S_HISTORY + 3 * (int(sensor_delay_cycles) + 1)
 
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
@@ -121,71 +150,142 @@ def reachable_landing_speed(h, v, m, flow, ignitions_left, beta, gravity, min_fl
 @njit
 def episode_values(cfg, scenario):
     """The one mapping from a scenario (relative deviations, SCENARIO_KEYS order: mass, speed, cx,
-    density, beta) to an episode's physical values: ``(initial_mass [kg], initial_speed [m/s],
-    exhaust_velocity [m/s], drag_area [m^2])``."""
+    density, beta, ignition_delay, engine_time_constant) to an episode's physical values:
+    ``(initial_mass [kg], initial_speed [m/s], exhaust_velocity [m/s], drag_area [m^2],
+    ignition_delay [s], engine_time_constant [s])``."""
     mass = cfg[C_INITIAL_MASS] * (1.0 + scenario[0])
     speed = cfg[C_INITIAL_SPEED] * (1.0 + scenario[1])
     beta = cfg[C_EXHAUST_VELOCITY] * (1.0 + scenario[4])
     drag = cfg[C_DRAG_AREA] * (1.0 + scenario[2]) * (1.0 + scenario[3])
-    return mass, speed, beta, drag
+    delay = cfg[C_IGNITION_DELAY] * (1.0 + scenario[5])
+    lag = cfg[C_ENGINE_TIME_CONSTANT] * (1.0 + scenario[6])
+    return mass, speed, beta, drag, delay, lag
 
 
 @njit
 def episode_values_batch(cfg, scenarios, out):
-    """:func:`episode_values` of each row of ``scenarios`` (N, 5) into ``out`` (N, 4), columns
-    initial_mass, initial_speed, exhaust_velocity, drag_area."""
+    """:func:`episode_values` of each row of ``scenarios`` (N, 7) into ``out`` (N, 6), columns
+    initial_mass, initial_speed, exhaust_velocity, drag_area, ignition_delay, engine_time_constant."""
     for i in range(scenarios.shape[0]):
-        mass, speed, beta, drag = episode_values(cfg, scenarios[i])
+        mass, speed, beta, drag, delay, lag = episode_values(cfg, scenarios[i])
         out[i, 0] = mass
         out[i, 1] = speed
         out[i, 2] = beta
         out[i, 3] = drag
+        out[i, 4] = delay
+        out[i, 5] = lag
+
+
+@njit
+def _engine_command(state, scenario, cfg, command):
+    """Apply the engine command for the coming cycle to the state row; returns the flow [kg/s]
+    at the start of the cycle. Lighting an engine that is off uses an ignition; with an ignition
+    delay it is then starting until the onset instant (a command of 0 aborts the start)."""
+    engine = state[S_ENGINE]
+    flow = state[S_FLOW]
+    if command > 0.0:
+        if engine == ENGINE_OFF:
+            if state[S_IGNITIONS_LEFT] >= 1.0:
+                state[S_IGNITIONS_LEFT] -= 1.0
+                if state[S_IGNITION_ALTITUDE] < 0.0:
+                    state[S_IGNITION_ALTITUDE] = state[S_ALTITUDE]
+                delay = scenario[P_IGNITION_DELAY]
+                if delay > 0.0:
+                    engine = ENGINE_STARTING
+                    state[S_ONSET_TIME] = state[S_TIME] + delay
+                else:
+                    engine = ENGINE_RUNNING
+                    # with a lag the flow starts from 0 at onset
+                    flow = command if scenario[P_ENGINE_TIME_CONSTANT] <= 0.0 else 0.0
+        elif engine == ENGINE_RUNNING and scenario[P_ENGINE_TIME_CONSTANT] <= 0.0:
+            flow = command
+    else:
+        engine = ENGINE_OFF
+        flow = 0.0
+        state[S_ONSET_TIME] = -1.0
+    state[S_ENGINE] = engine
+    state[S_COMMAND] = command if engine != ENGINE_OFF else 0.0
+    return flow
 
 
 @njit
 def env_step(state, scenario, cfg, action):
     """Apply one action for one cycle, in place. Returns ``(reward, terminated, truncated)``."""
     command = throttle_to_flow(action, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW])
-    flow = state[S_FLOW]
-    if command > 0.0:
-        if flow > 0.0:
-            flow = command
-        elif state[S_IGNITIONS_LEFT] >= 1.0:
-            state[S_IGNITIONS_LEFT] -= 1.0
-            if state[S_IGNITION_ALTITUDE] < 0.0:
-                state[S_IGNITION_ALTITUDE] = state[S_ALTITUDE]
-            flow = command
-    else:
-        flow = 0.0
+    flow = _engine_command(state, scenario, cfg, command)
     mass_before = state[S_MASS]
-    flow_lit = flow
-    h, v, m, flow, elapsed, events, stop_altitude = advance(
-        state[S_ALTITUDE],
-        state[S_SPEED],
-        mass_before,
-        flow,
-        cfg[C_DT],
-        scenario[P_EXHAUST_VELOCITY],
-        scenario[P_DRAG_AREA],
-        cfg[C_GRAVITY],
-        cfg[C_DRY_MASS],
-        0.0,
-        int(cfg[C_SUBSTEPS]),
-    )
+    beta = scenario[P_EXHAUST_VELOCITY]
+    drag = scenario[P_DRAG_AREA]
+    gravity = cfg[C_GRAVITY]
+    dry_mass = cfg[C_DRY_MASS]
+    dt = cfg[C_DT]
+    substeps = int(cfg[C_SUBSTEPS])
+    h = state[S_ALTITUDE]
+    v = state[S_SPEED]
+    m = mass_before
+    if cfg[C_ENGINE_DYNAMICS] == 0.0:
+        flow_lit = flow
+        h, v, m, flow, elapsed, events, stop_altitude = advance(
+            h, v, m, flow, dt, beta, drag, gravity, dry_mass, 0.0, substeps
+        )
+        if flow_lit > 0.0:  # the flow is constant while lit, so the burn lasted fuel / flow
+            state[S_BURN_TIME] += (mass_before - m) / flow_lit
+        if flow <= 0.0:
+            state[S_ENGINE] = ENGINE_OFF
+            state[S_COMMAND] = 0.0
+    else:
+        lag = scenario[P_ENGINE_TIME_CONSTANT]
+        engine = state[S_ENGINE]
+        elapsed = 0.0
+        events = 0
+        stop_altitude = -1.0
+        lit_time = 0.0
+        run_time = dt
+        if engine == ENGINE_STARTING:
+            to_onset = state[S_ONSET_TIME] - state[S_TIME]
+            if to_onset >= dt:
+                run_time = 0.0
+                to_onset = dt
+            # free fall up to the onset instant, located inside the cycle
+            h, v, m, _f, elapsed, events, stop_altitude = advance(
+                h, v, m, 0.0, to_onset, beta, drag, gravity, dry_mass, 0.0, 1
+            )
+            if run_time > 0.0 and (events & EV_LEVEL) == 0:
+                run_time = dt - to_onset
+                engine = ENGINE_RUNNING
+                state[S_ONSET_TIME] = -1.0
+                flow = state[S_COMMAND] if lag <= 0.0 else 0.0
+            else:
+                run_time = 0.0
+        if run_time > 0.0:
+            command_now = state[S_COMMAND] if engine == ENGINE_RUNNING else 0.0
+            h, v, m, flow, more, ev, stop, lit_time = advance_engine(
+                h, v, m, flow if engine == ENGINE_RUNNING else 0.0, run_time, beta, drag, gravity,
+                dry_mass, 0.0, substeps, command_now, lag,
+            )
+            elapsed += more
+            events |= ev
+            if stop >= 0.0:
+                stop_altitude = stop
+            if engine == ENGINE_RUNNING and (ev & (EV_STOP | EV_BURNOUT)) != 0:
+                engine = ENGINE_OFF
+        state[S_BURN_TIME] += lit_time
+        state[S_ENGINE] = engine
+        if engine == ENGINE_OFF:
+            flow = 0.0
+            state[S_COMMAND] = 0.0
     fuel = mass_before - m
     if (events & EV_STOP) != 0 and state[S_STOP_ALTITUDE] < 0.0:
         state[S_STOP_ALTITUDE] = stop_altitude
-    if flow_lit > 0.0:  # the flow is constant while lit, so the burn lasted fuel / flow
-        state[S_BURN_TIME] += fuel / flow_lit
     state[S_ALTITUDE] = h
     state[S_SPEED] = v
     state[S_MASS] = m
     state[S_FLOW] = flow
     state[S_TIME] += elapsed
     state[S_FUEL_USED] += fuel
-    state[S_SPECIFIC_FORCE] = specific_force(
-        h, v, m, flow, scenario[P_EXHAUST_VELOCITY], scenario[P_DRAG_AREA]
-    )
+    state[S_SPECIFIC_FORCE] = specific_force(h, v, m, flow, beta, drag)
+    if cfg[C_MEASURED] != 0.0:
+        _record_measurement(state, cfg)
     reward = -cfg[C_FUEL_PENALTY] * fuel
     terminated = (events & EV_LEVEL) != 0
     # Potential-based shaping with the potential 0 at the end: it sums to a constant over any
@@ -193,8 +293,8 @@ def env_step(state, scenario, cfg, action):
     bound = 0.0
     if not terminated:
         bound = reachable_landing_speed(
-            h, v, m, flow, state[S_IGNITIONS_LEFT], scenario[P_EXHAUST_VELOCITY],
-            cfg[C_GRAVITY], cfg[C_MIN_FLOW], cfg[C_MAX_FLOW],
+            h, v, m, state[S_COMMAND] if state[S_ENGINE] != ENGINE_OFF else flow,
+            state[S_IGNITIONS_LEFT], beta, gravity, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW],
         )
     reward += cfg[C_SHAPING] * (state[S_LANDING_BOUND] - bound)
     state[S_LANDING_BOUND] = bound
@@ -206,6 +306,70 @@ def env_step(state, scenario, cfg, action):
     return reward, terminated, truncated
 
 
+# -- sensors: noise and delay ---------------------------------------------------------------------
+
+
+@njit
+def _mix32(x):
+    """A 32-bit integer hash (Wellons' lowbias32): the counter-based generator's mixer."""
+    x = x & 0xFFFFFFFF
+    x ^= x >> 16
+    x = (x * 0x7FEB352D) & 0xFFFFFFFF
+    x ^= x >> 15
+    x = (x * 0x846CA68B) & 0xFFFFFFFF
+    x ^= x >> 16
+    return x
+
+
+@njit
+def sensor_normal(key, step, channel):
+    """The standard normal of sensor ``channel`` in cycle ``step`` of the episode with noise
+    ``key``: a counter-based draw (two hashed 32-bit uniforms, Box-Muller), so every front end
+    computes the same noise from the state row alone."""
+    k = int(key)
+    lo = k & 0xFFFFFFFF
+    hi = k >> 32
+    counter = int(step) * 8 + int(channel) * 2
+    a = _mix32(lo ^ _mix32(hi ^ _mix32(counter + 0x9E3779B9)))
+    b = _mix32(lo ^ _mix32(hi ^ _mix32(counter + 0x9E3779BA)))
+    u1 = (a + 1.0) * 2.3283064365386963e-10  # (0, 1]
+    u2 = b * 2.3283064365386963e-10  # [0, 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit
+def _record_measurement(state, cfg):
+    """Store this cycle's true (h, v, accelerometer) in the ring buffer and count the cycle."""
+    state[S_STEP] += 1.0
+    slots = int(cfg[C_SENSOR_DELAY_CYCLES]) + 1
+    base = S_HISTORY + 3 * (int(state[S_STEP]) % slots)
+    state[base] = state[S_ALTITUDE]
+    state[base + 1] = state[S_SPEED]
+    state[base + 2] = state[S_SPECIFIC_FORCE]
+
+
+@njit
+def measurement(state, cfg):
+    """What the sensors report now: ``(altitude [m], speed [m/s], accelerometer [m/s^2])``, the
+    true values ``sensor_delay`` old plus each sensor's white noise."""
+    if cfg[C_MEASURED] == 0.0:
+        return state[S_ALTITUDE], state[S_SPEED], state[S_SPECIFIC_FORCE]
+    slots = int(cfg[C_SENSOR_DELAY_CYCLES]) + 1
+    step = int(state[S_STEP])
+    base = S_HISTORY + 3 * ((step - slots + 1) % slots)
+    h = state[base]
+    v = state[base + 1]
+    f = state[base + 2]
+    key = state[S_NOISE_KEY]
+    if cfg[C_ALTIMETER_NOISE] > 0.0:
+        h += cfg[C_ALTIMETER_NOISE] * sensor_normal(key, step, 0)
+    if cfg[C_VELOCIMETER_NOISE] > 0.0:
+        v += cfg[C_VELOCIMETER_NOISE] * sensor_normal(key, step, 1)
+    if cfg[C_ACCELEROMETER_NOISE] > 0.0:
+        f += cfg[C_ACCELEROMETER_NOISE] * sensor_normal(key, step, 2)
+    return h, v, f
+
+
 _INV_SPEED_SCALE = 1.0 / SPEED_SCALE
 _INV_ACCEL_SCALE = 1.0 / ACCEL_SCALE
 _INV_FUEL_SCALE = 1.0 / FUEL_SCALE
@@ -215,11 +379,15 @@ _INV_FUEL_SCALE = 1.0 / FUEL_SCALE
 def observe(state, cfg, out):
     """Write the observation of a state row into ``out`` (float32, see the env's table)."""
     # multiplications by reciprocals: divisions were a third of the per-env cost of a vector step
-    h = state[S_ALTITUDE]
-    v = state[S_SPEED]
+    if cfg[C_MEASURED] == 0.0:
+        h = state[S_ALTITUDE]
+        v = state[S_SPEED]
+        f = state[S_SPECIFIC_FORCE]
+    else:
+        h, v, f = measurement(state, cfg)
     out[0] = h * cfg[C_INV_ALTITUDE_SCALE]
     out[1] = v * _INV_SPEED_SCALE
-    out[2] = state[S_SPECIFIC_FORCE] * _INV_ACCEL_SCALE
+    out[2] = f * _INV_ACCEL_SCALE
     out[3] = state[S_FLOW] * cfg[C_INV_MAX_FLOW]
     out[4] = state[S_FUEL_USED] * _INV_FUEL_SCALE
     out[5] = state[S_IGNITIONS_LEFT] * cfg[C_INV_MAX_IGNITIONS]
@@ -242,14 +410,15 @@ def observe_batch(state, cfg, obs):
 
 
 @njit
-def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenarios):
+def reset_rows_batch(indices, values, drawn, keys, sigma, cfg, state, params, scenarios):
     """:func:`initial_rows` for the rows ``indices``, in one call, with the same arithmetic.
 
     Row ``j`` of ``values`` is, for ``drawn[j]``, the standard normals drawn for env
     ``indices[j]``, in :data:`~softland_env.config.SCENARIO_KEYS` order over the variables whose
     ``sigma[indices[j]]`` is not 0 (already truncated, as ``sample_scenarios`` draws them: the
     scenario is ``z * sigma``, exactly 0 where sigma is 0); otherwise the scenario itself (5
-    relative deviations). Writes ``state``, ``params`` and ``scenarios`` rows ``indices``.
+    relative deviations). ``keys[j]`` is the episode's sensor-noise key (0 without noise). Writes
+    ``state``, ``params`` and ``scenarios`` rows ``indices``.
     """
     h0 = cfg[C_ALTITUDE_SCALE]
     max_ign = cfg[C_MAX_IGNITIONS]
@@ -258,7 +427,7 @@ def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenario
         row = scenarios[i]
         if drawn[j]:
             p = 0
-            for k in range(5):
+            for k in range(N_SCENARIO):
                 s = sigma[i, k]
                 if s == 0.0:
                     row[k] = 0.0
@@ -266,14 +435,16 @@ def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenario
                     row[k] = values[j, p] * s
                     p += 1
         else:
-            for k in range(5):
+            for k in range(N_SCENARIO):
                 row[k] = values[j, k]
-        mass, speed, beta, drag = episode_values(cfg, row)
+        mass, speed, beta, drag, delay, lag = episode_values(cfg, row)
         par = params[i]
         par[P_EXHAUST_VELOCITY] = beta
         par[P_DRAG_AREA] = drag
         par[P_INITIAL_MASS] = mass
         par[P_INITIAL_SPEED] = speed
+        par[P_IGNITION_DELAY] = delay
+        par[P_ENGINE_TIME_CONSTANT] = lag
         st = state[i]
         st[:] = 0.0
         st[S_ALTITUDE] = h0
@@ -288,6 +459,13 @@ def reset_rows_batch(indices, values, drawn, sigma, cfg, state, params, scenario
             cfg[C_MAX_FLOW],
         )
         st[S_SPECIFIC_FORCE] = specific_force(h0, speed, mass, 0.0, beta, drag)
+        st[S_ONSET_TIME] = -1.0
+        st[S_NOISE_KEY] = keys[j]
+        if cfg[C_MEASURED] != 0.0:  # the sensors' history starts full of the first reading
+            for slot in range(int(cfg[C_SENSOR_DELAY_CYCLES]) + 1):
+                st[S_HISTORY + 3 * slot] = h0
+                st[S_HISTORY + 3 * slot + 1] = speed
+                st[S_HISTORY + 3 * slot + 2] = st[S_SPECIFIC_FORCE]
 
 
 if HAVE_NUMBA:

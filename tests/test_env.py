@@ -50,8 +50,10 @@ def test_same_seed_same_episode_bit_for_bit():
 def test_dispersion_draws_match_the_study():
     env = SoftLandingEnv()
     env.reset(seed=0)
-    draws = np.array([[env.reset()[1]["scenario"][k] for k in softland_env.SCENARIO_KEYS]
-                      for _ in range(4000)])
+    scenarios = [env.reset()[1]["scenario"] for _ in range(4000)]
+    # the engine's variables are not dispersed in the study
+    assert all(s["ignition_delay"] == 0.0 == s["engine_time_constant"] for s in scenarios)
+    draws = np.array([[s[k] for k in softland_env.config.STUDY_KEYS] for s in scenarios])
     sigma = np.array([0.0125, 0.0125, 0.0125, 0.0125, 0.0025])
     assert np.all(np.abs(draws) <= 4 * sigma + 1e-12)
     np.testing.assert_allclose(draws.std(axis=0), sigma, rtol=0.06)
@@ -59,13 +61,15 @@ def test_dispersion_draws_match_the_study():
     env0 = SoftLandingEnv(dispersion_scale=0.0)
     assert all(v == 0.0 for v in env0.reset(seed=1)[1]["scenario"].values())
     env2 = SoftLandingEnv(dispersion={"beta": 0.0}, dispersion_scale=2.0)
-    assert env2.sigma == {"mass": 0.025, "speed": 0.025, "cx": 0.025, "density": 0.025, "beta": 0.0}
+    assert env2.sigma == {"mass": 0.025, "speed": 0.025, "cx": 0.025, "density": 0.025, "beta": 0.0,
+                          "ignition_delay": 0.0, "engine_time_constant": 0.0}
 
 
 def test_explicit_scenario():
     env = SoftLandingEnv()
     obs, info = env.reset(options={"scenario": {"mass": -0.05, "speed": 0.05}})
-    assert info["scenario"] == {"mass": -0.05, "speed": 0.05, "cx": 0.0, "density": 0.0, "beta": 0.0}
+    assert info["scenario"] == {"mass": -0.05, "speed": 0.05, "cx": 0.0, "density": 0.0, "beta": 0.0,
+                                "ignition_delay": 0.0, "engine_time_constant": 0.0}
     assert env.state_vector[2] == pytest.approx(19000.0)
     assert obs[1] * 200 == pytest.approx(168.0, rel=1e-6)
     with pytest.raises(ValueError, match="unknown key"):

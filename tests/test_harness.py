@@ -105,7 +105,7 @@ def test_scenario_file(tmp_path):
     good = tmp_path / "s.json"
     good.write_text(json.dumps([{"mass": 0.01}, {"beta": -0.01, "cx": 0.02}]))
     sc = load_scenario_file(good)
-    assert sc.shape == (2, 5) and sc[1, 4] == -0.01
+    assert sc.shape == (2, 7) and sc[1, 4] == -0.01 and not sc[:, 5:].any()
     bad = tmp_path / "bad.json"
     bad.write_text("[{")
     with pytest.raises(ValueError, match="not valid JSON"):
