@@ -314,7 +314,7 @@ class StageBatch:
         #: Whether :meth:`step` shares the rows out over numba's threads (same results either way).
         self.parallel = bool(parallel) if parallel is not None else use_parallel(n)
         self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.params.measured)
         self.action_space = action_space()
         self.metadata = METADATA
         self.cfg = self.params.kernel_vector()

@@ -176,7 +176,7 @@ class SoftLandingEnv(gym.Env):
         self.render_mode = check_render_mode(render_mode)
         self._cfg = self.params.kernel_vector()
         self.action_space = action_space()
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.params.measured)
         self._state = np.zeros(tr.state_width(self.params.sensor_delay_cycles), dtype=np.float64)
         self._physical = np.zeros(tr.N_PARAMS, dtype=np.float64)
         self.scenario: dict[str, float] = {k: 0.0 for k in SCENARIO_KEYS}

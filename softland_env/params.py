@@ -251,6 +251,18 @@ def slot(name: str) -> int:
         raise KeyError(f"{name!r} is not read by the kernels; layout: {KERNEL_LAYOUT}") from None
 
 
+#: SoftLandingHard-v0's settings: the study's stage with an engine that starts late and lags, and
+#: imperfect sensors. Why each value: the env's docstring and docs/physics.md.
+HARD_PARAMS = EnvParams(
+    ignition_delay=0.3,
+    engine_time_constant=0.15,
+    altimeter_noise=0.1,
+    velocimeter_noise=0.1,
+    accelerometer_noise=0.1,
+    sensor_delay=0.04,
+    dispersion={"ignition_delay": 0.1, "engine_time_constant": 0.2},
+)
+
 #: The study's dispersion, for documentation (the default of :attr:`EnvParams.dispersion`).
 DEFAULT_DISPERSION = dict(STUDY_DISPERSION)
 
@@ -282,4 +294,4 @@ def make_params(params: EnvParams | None = None, /, stage: Any = None, **setting
     return base.replace(**settings) if settings else base
 
 
-__all__ = ["DERIVED", "EnvParams", "KERNEL_FIELDS", "KERNEL_LAYOUT", "N_CFG", "make_params", "slot"]
+__all__ = ["DERIVED", "EnvParams", "HARD_PARAMS", "KERNEL_FIELDS", "KERNEL_LAYOUT", "N_CFG", "make_params", "slot"]

@@ -12,7 +12,15 @@ OBS_HIGH = np.array([1.0, 3.0, 5.0, 1.0, 5.0, 1.0, 10.0], dtype=np.float32)
 METADATA = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
 
-def observation_space() -> spaces.Box:
+#: With noisy sensors a measured altitude, speed or accelerometer reading can dip below 0.
+OBS_LOW_MEASURED = np.array([-0.01, -0.05, -0.05, 0.0, 0.0, 0.0, 0.0], dtype=np.float32)
+OBS_HIGH_MEASURED = np.array([1.01, 3.0, 5.0, 1.0, 5.0, 1.0, 10.0], dtype=np.float32)
+
+
+def observation_space(measured: bool = False) -> spaces.Box:
+    """The observation's Box; ``measured``: the sensors are noisy or late (wider lows)."""
+    if measured:
+        return spaces.Box(OBS_LOW_MEASURED, OBS_HIGH_MEASURED, dtype=np.float32)
     return spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
 
 
