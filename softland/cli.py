@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from softland_env import ENV_ID, ENV_IDS, env_params
+
 
 class UserError(Exception):
     """A mistake in the command's input: reported without a traceback."""
@@ -43,7 +45,7 @@ def _clean(obj: Any) -> Any:
 #: leaderboard's files have always named ``softland leaderboard --no-progress`` (the committed
 #: results/ were made so), which the suffix keeps.
 OUTPUT_OPTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "leaderboard": (("episodes", "scales", "no_agents", "policy"), ("--no-progress",)),
+    "leaderboard": (("episodes", "scales", "no_agents", "policy", "env"), ("--no-progress",)),
     "reproduce": (("episodes", "seed"), ()),
 }
 
@@ -52,7 +54,7 @@ def _option_words(option: str, value: Any) -> list[str]:
     flag = "--" + option.replace("_", "-")
     if isinstance(value, bool):
         return [flag] if value else []
-    if option == "policy":  # repeated: --policy A --policy B
+    if option in ("policy", "env"):  # repeated: --policy A --policy B
         return [w for v in value for w in (flag, str(v))]
     if isinstance(value, (list, tuple)):
         return [flag, *(f"{v:g}" if isinstance(v, float) else str(v) for v in value)]
@@ -68,6 +70,8 @@ def canonical_command(parser: argparse.ArgumentParser, args: argparse.Namespace)
     for option in options:
         value = getattr(args, option)
         if value is None or (defaults is not None and value == getattr(defaults, option)):
+            continue
+        if option == "env" and list(value) == list(ENV_IDS):  # every env: the default
             continue
         words += _option_words(option, value)
     return " ".join(shlex.quote(w) for w in [*words, *suffix])
@@ -92,23 +96,25 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from softland.registry import make_policy
     from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, load_scenario_file, make_scenarios
-    from softland_env.params import EnvParams
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
     _check_seed(args.seed)
     _check_output_dir(args.output, "--output")
+    _check_seed(args.noise_seed)
+    params = env_params(args.env)
     if args.scenario_file:
         scenarios = load_scenario_file(args.scenario_file)
     else:
         scenarios = make_scenarios(
-            args.episodes, split=args.split, seed=args.seed, dispersion_scale=args.dispersion_scale
+            args.episodes, split=args.split, seed=args.seed, dispersion_scale=args.dispersion_scale,
+            dispersion=dict(params.dispersion),
         )
-    params = EnvParams()
-    policy = make_policy(args.policy, params)
+    policy = make_policy(args.policy, params, env_id=args.env)
     bound, _ = fuel_bound(params, scenarios)
-    result = evaluate(policy, scenarios, stage=params, fuel_bound=bound, progress=not args.json and not args.no_progress)
-    result.meta.update({"policy": args.policy, "split": args.split, "seed": args.seed,
+    result = evaluate(policy, scenarios, params=params, fuel_bound=bound, noise_seed=args.noise_seed,
+                      progress=not args.json and not args.no_progress)
+    result.meta.update({"policy": args.policy, "env": args.env, "split": args.split, "seed": args.seed,
                         "dispersion_scale": args.dispersion_scale,
                         "scenario_file": args.scenario_file})
     if args.output:
@@ -166,10 +172,15 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             raise UserError(f"--policy {path!r}: no such file")
     _check_output_dir(args.output_dir, "--output-dir")
     scales = tuple(args.scales)
-    entries = run_leaderboard(episodes=args.episodes, scales=scales, extra_paths=args.policy,
-                              include_agents=not args.no_agents, progress=not args.no_progress)
-    paths = write_outputs(entries, scales, args.output_dir, args.episodes, command)
-    print(terminal_table(entries, scales))
+    sections = {}
+    for env_id in args.env:
+        sections[env_id] = run_leaderboard(
+            episodes=args.episodes, scales=scales, extra_paths=args.policy,
+            include_agents=not args.no_agents, progress=not args.no_progress, env_id=env_id,
+        )
+    paths = write_outputs(sections, scales, args.output_dir, args.episodes, command)
+    for env_id, entries in sections.items():
+        print(f"\n{env_id}\n" + terminal_table(entries, scales))
     print("\nwrote " + ", ".join(str(p) for p in paths.values()))
     return 0
 
@@ -191,6 +202,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     ev.add_argument("--output", help="folder for the per-episode CSV and the summary JSON")
     ev.add_argument("--no-progress", action="store_true")
+    ev.add_argument("--env", choices=ENV_IDS, default=ENV_ID,
+                    help="the env (its settings and scenario dispersion; default %(default)s)")
+    ev.add_argument("--noise-seed", type=int, default=0,
+                    help="with noisy sensors, episode i flies the noise of seed noise-seed + i")
 
     rp = sub.add_parser("reproduce", help="the study's cases 1-3, table, figures and report")
     rp.add_argument("--episodes", type=int, default=1000)
@@ -207,6 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--output-dir", default="results")
     lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
     lb.add_argument("--no-progress", action="store_true")
+    lb.add_argument("--env", action="append", choices=ENV_IDS, default=None,
+                    help="an env to rank (repeatable; default: all of them)")
 
     sub.add_parser("train", help="train an SB3 agent (see softland train --help)", add_help=False)
     return parser
@@ -224,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(train_main(argv[1:]) or 0)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "leaderboard" and args.env is None:
+        args.env = list(ENV_IDS)
     try:
         if args.command == "evaluate":
             return cmd_evaluate(args)

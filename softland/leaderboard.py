@@ -1,6 +1,7 @@
-"""The leaderboard: every registered policy on one test set, at 1x, 2x and 3x the study's dispersion.
+"""The leaderboard: every registered policy on one test set per env, at 1x, 2x and 3x the dispersion.
 
-Ranking rule (at the study's dispersion, 1x): higher P(Vk <= 6 m/s) first, then higher
+A section per env (``SoftLanding-v0``, ``SoftLandingHard-v0``), each ranked by the same rule
+(:func:`softland_env.scoring.rank_key`, at 1x): higher P(Vk <= 6 m/s) first, then higher
 P(Vk <= 2 m/s), then lower mean fuel relative to the perfect-knowledge bound. The row
 "lqr (no mass scatter)" is the study's case 3: the LQR flown on the same scenarios with the mass
 deviation removed, so it is an easier problem, listed for reference and marked as such.
@@ -17,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from softland import registry
+from softland_env import ENV_ID, ENV_IDS, env_params
 from softland_env.bound import fuel_bound
 from softland_env.harness import DEFAULT_EPISODES, evaluate, make_scenarios
 from softland_env.io import atomic_write, write_json, write_text
 from softland_env.params import EnvParams
+from softland_env.scoring import rank_key as summary_rank_key
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
 COLUMNS = ("p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio")
@@ -40,13 +43,14 @@ class Entry:
 
 def default_entries(
     extra_paths: list[str] | None = None, include_agents: bool = True,
-    params: EnvParams | None = None,
+    params: EnvParams | None = None, env_id: str = ENV_ID,
 ) -> list[Entry]:
-    """An entry per policy of the registry (:func:`softland.registry.entries`), built for
-    ``params``. Shipped agents are left out when the training extras are not installed."""
-    params = params or EnvParams()
+    """An entry per policy of the registry (:func:`softland.registry.entries`) for ``env_id``,
+    built for ``params``. Shipped agents are left out when the training extras are not installed."""
+    params = params or env_params(env_id)
     out = []
-    for spec in registry.entries(include_agents=include_agents, extra_paths=extra_paths):
+    for spec in registry.entries(include_agents=include_agents, extra_paths=extra_paths,
+                                 env_id=env_id):
         try:
             policy = spec.build(params)
         except ImportError:
@@ -58,8 +62,8 @@ def default_entries(
 
 
 def rank_key(entry: Entry) -> tuple:
-    s = entry.results[min(entry.results)]
-    return (entry.kind == "reference", -s["p_soft_6"], -s["p_soft_2"], s["fuel_bound_ratio"])
+    """References last, then the project's one rule on the summary at the lowest scale."""
+    return (entry.kind == "reference", *summary_rank_key(entry.results[min(entry.results)]))
 
 
 def run_leaderboard(
@@ -70,27 +74,31 @@ def run_leaderboard(
     entries: list[Entry] | None = None,
     progress: bool = True,
     params: EnvParams | None = None,
+    env_id: str = ENV_ID,
 ) -> list[Entry]:
-    """Evaluate every entry on the test set at each dispersion scale; returns them ranked.
+    """Evaluate every entry on the env's test set at each dispersion scale; returns them ranked.
 
-    ``params``: the env settings (default: the design values); the scenarios, the policies and the
-    fuel bound all use them.
+    ``env_id``: a registered env (its settings are ``params`` unless given); the scenarios, the
+    policies and the fuel bound all use them.
     """
-    params = params or EnvParams()
-    entries = entries if entries is not None else default_entries(extra_paths, include_agents, params)
+    params = params or env_params(env_id)
+    if entries is None:
+        entries = default_entries(extra_paths, include_agents, params, env_id)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(entries) * len(scales), desc="leaderboard", unit="eval")
+        bar = tqdm(total=len(entries) * len(scales), desc=f"leaderboard {env_id}", unit="eval")
     for scale in scales:
-        scenarios = make_scenarios(episodes, split="test", dispersion_scale=scale)
+        scenarios = make_scenarios(
+            episodes, split="test", dispersion_scale=scale, dispersion=dict(params.dispersion)
+        )
         bound, _ = fuel_bound(params, scenarios)
         for entry in entries:
             sc = scenarios if entry.scenario_transform is None else entry.scenario_transform(scenarios)
             b = bound if entry.scenario_transform is None else fuel_bound(params, sc)[0]
             t0 = time.perf_counter()
-            result = evaluate(entry.policy, sc, stage=params, fuel_bound=b)
+            result = evaluate(entry.policy, sc, params=params, fuel_bound=b)
             entry.seconds += time.perf_counter() - t0
             entry.results[scale] = result.summary
             entry.landing_speeds[scale] = result.records["landing_speed"]
@@ -137,47 +145,69 @@ def markdown_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
     return "\n".join(lines)
 
 
+#: What each env's section says about it, and the suffix of its plot files.
+ENV_NOTES = {
+    "SoftLanding-v0": ("the study's model", ""),
+    "SoftLandingHard-v0": (
+        "engine ignition delay and lag, noisy sensors one cycle late (docs/physics.md); the "
+        "shipped agents are the v0 ones, flown as they are",
+        "_hard",
+    ),
+}
+
+
 def write_outputs(
-    entries: list[Entry], scales: tuple[float, ...], output_dir: str | Path, episodes: int,
-    command: str,
+    sections: dict[str, list[Entry]], scales: tuple[float, ...], output_dir: str | Path,
+    episodes: int, command: str,
 ) -> dict[str, Path]:
+    """Write the leaderboard of each env of ``sections`` (env id -> ranked entries): one markdown
+    file with a section per env, one CSV and one JSON with an ``env`` level, and per env a
+    landing-speed CDF and a fuel-versus-soft-landing plot."""
     from softland import plots
 
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     md = (
         f"# Leaderboard\n\nGenerated by `{command}`: {episodes} test scenarios per dispersion "
-        "level, every policy through the env's 0.04 s cycle.\n\nRanking: P(Vk <= 6 m/s), then "
-        "P(Vk <= 2 m/s), then mean fuel / perfect-knowledge bound, at x1.\n"
-        + markdown_table(entries, scales) + "\n"
+        "level and env, every policy through the env's 0.04 s cycle.\n\nRanking, in every env: "
+        "P(Vk <= 6 m/s), then P(Vk <= 2 m/s), then mean fuel / perfect-knowledge bound, at x1.\n"
     )
+    for env_id, entries in sections.items():
+        note, _suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
+        md += f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n" + markdown_table(entries, scales) + "\n"
     paths = {"md": out / "leaderboard.md", "csv": out / "leaderboard.csv",
              "json": out / "leaderboard.json"}
     write_text(paths["md"], md)
 
     def write_csv(f):
         w = csv.writer(f)
-        w.writerow(["policy", "kind", "dispersion_scale", *COLUMNS, "note"])
-        for e in entries:
-            for scale in scales:
-                s = e.results[scale]
-                w.writerow([e.name, e.kind, scale, *[repr(float(s[c])) for c in COLUMNS], e.note])
+        w.writerow(["env", "policy", "kind", "dispersion_scale", *COLUMNS, "note"])
+        for env_id, entries in sections.items():
+            for e in entries:
+                for scale in scales:
+                    s = e.results[scale]
+                    w.writerow([env_id, e.name, e.kind, scale,
+                                *[repr(float(s[c])) for c in COLUMNS], e.note])
 
     atomic_write(paths["csv"], write_csv)
     write_json(
-        paths["json"], {e.name: {str(k): v for k, v in e.results.items()} for e in entries},
+        paths["json"],
+        {env_id: {e.name: {str(k): v for k, v in e.results.items()} for e in entries}
+         for env_id, entries in sections.items()},
         indent=2, sort_keys=True,
     )
     scale = scales[0]
-    paths["cdf"] = plots.plot_cdfs(
-        {e.name: e.landing_speeds[scale] for e in entries}, out / "leaderboard_cdf.png",
-        f"Landing-speed CDF, test set, dispersion x{scale:g}", log_x=True,
-    )
-    paths["fuel"] = plots.plot_fuel_vs_soft(
-        [(e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
-         for e in entries if e.kind != "reference" for sc in scales],
-        out / "fuel_vs_soft.png", "Fuel versus soft landing (test set)",
-    )
+    for env_id, entries in sections.items():
+        _note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
+        paths["cdf" + suffix] = plots.plot_cdfs(
+            {e.name: e.landing_speeds[scale] for e in entries}, out / f"leaderboard{suffix}_cdf.png",
+            f"Landing-speed CDF, {env_id}, test set, dispersion x{scale:g}", log_x=True,
+        )
+        paths["fuel" + suffix] = plots.plot_fuel_vs_soft(
+            [(e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
+             for e in entries if e.kind != "reference" for sc in scales],
+            out / f"fuel_vs_soft{suffix}.png", f"Fuel versus soft landing ({env_id}, test set)",
+        )
     return paths
 
 

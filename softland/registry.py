@@ -21,6 +21,7 @@ from baselines.guidance import GuidancePolicy
 from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
 from softland.reproduction import without_mass_scatter
+from softland_env import ENV_ID, env_params
 from softland_env.params import EnvParams
 
 KINDS = ("baseline", "reference", "agent", "model")
@@ -64,8 +65,12 @@ def _model_spec(path: str) -> PolicySpec:
     return PolicySpec(Path(path).name, "model", str(path), lambda _params: _load_model(path))
 
 
-def entries(include_agents: bool = True, extra_paths: list[str] | None = None) -> list[PolicySpec]:
-    """The leaderboard's policies: the baselines, the shipped agents, then saved models by path."""
+def entries(
+    include_agents: bool = True, extra_paths: list[str] | None = None, env_id: str = ENV_ID
+) -> list[PolicySpec]:
+    """The leaderboard's policies for ``env_id``: the baselines (built with that env's settings),
+    the shipped agents, then saved models by path."""
+    env_params(env_id)  # an unknown id raises, listing the known ones
     specs = list(BASELINES)
     if include_agents:
         specs += [_agent_spec(name) for name in agents.available()]
@@ -87,9 +92,10 @@ def _load_model(name_or_path: str) -> Any:
         ) from exc
 
 
-def make_policy(name_or_path: str, stage: EnvParams | None = None) -> Any:
-    """A policy with SB3's ``predict``; ``ValueError`` for an unknown name or a bad model file."""
-    params = stage or EnvParams()
+def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str = ENV_ID) -> Any:
+    """A policy with SB3's ``predict`` for ``env_id`` (built with ``stage``, default that env's
+    settings); ``ValueError`` for an unknown name or a bad model file."""
+    params = stage or env_params(env_id)
     for spec in BASELINES:
         if spec.evaluable and spec.name == name_or_path:
             return spec.build(params)

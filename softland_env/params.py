@@ -260,7 +260,7 @@ HARD_PARAMS = EnvParams(
     velocimeter_noise=0.1,
     accelerometer_noise=0.1,
     sensor_delay=0.04,
-    dispersion={"ignition_delay": 0.1, "engine_time_constant": 0.2},
+    dispersion={"ignition_delay": 0.08, "engine_time_constant": 0.08},
 )
 
 #: The study's dispersion, for documentation (the default of :attr:`EnvParams.dispersion`).

@@ -93,9 +93,12 @@ def test_leaderboard_end_to_end(tmp_path, capsys):
     assert main(["leaderboard", "--episodes", "40", "--no-agents", "--no-progress",
                  "--output-dir", str(tmp_path)]) == 0
     for name in ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard_cdf.png",
-                 "fuel_vs_soft.png"):
+                 "fuel_vs_soft.png", "leaderboard_hard_cdf.png", "fuel_vs_soft_hard.png"):
         assert (tmp_path / name).stat().st_size > 0
     md = (tmp_path / "leaderboard.md").read_text()
-    assert "| 1 | guidance |" in md
+    v0, hard = md.split("## SoftLandingHard-v0")
+    assert "## SoftLanding-v0" in v0 and "| 1 | guidance |" in v0
+    assert "| guidance |" in hard
     rows = (tmp_path / "leaderboard.csv").read_text().splitlines()
-    assert len(rows) == 1 + 4 * 3
+    n_policies = len([r for r in rows[1:] if r.startswith("SoftLanding-v0,")]) // 3
+    assert n_policies >= 4 and len(rows) == 1 + 2 * n_policies * 3

@@ -37,7 +37,8 @@ from softland_env.io import atomic_write
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "SoftLanding-v0"
 LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json",
-                     "leaderboard_cdf.png", "fuel_vs_soft.png")
+                     "leaderboard_cdf.png", "fuel_vs_soft.png", "leaderboard_hard_cdf.png",
+                     "fuel_vs_soft_hard.png")
 #: Every combination of +-4 sigma on the five variables (32 scenarios).
 CORNERS = np.array([
     [sign * TRUNCATION_SIGMAS * STUDY_DISPERSION[k] for sign, k in zip(signs, SCENARIO_KEYS)]
@@ -352,7 +353,8 @@ def test_crash_mid_write_keeps_the_previous_leaderboard(leaderboard_runs, tmp_pa
 
     monkeypatch.setattr(json, "dump", dump_then_crash)
     with pytest.raises(type(crash)):
-        leaderboard.write_outputs(_fake_entries(0.123), (1.0,), out, 4, "softland leaderboard")
+        leaderboard.write_outputs({"SoftLanding-v0": _fake_entries(0.123)}, (1.0,), out, 4,
+                                  "softland leaderboard")
     monkeypatch.setattr(json, "dump", real_dump)
     assert (out / "leaderboard.json").read_bytes() == before
     json.loads(before)  # still a complete file

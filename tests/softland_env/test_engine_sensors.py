@@ -240,8 +240,8 @@ def test_hard_env_passes_the_checkers_and_scenarios_disperse_the_engine():
     env = gym.make("SoftLandingHard-v0")
     draws = np.array([[env.reset(seed=s)[1]["scenario"][k] for k in ("ignition_delay", "engine_time_constant")]
                       for s in range(2000)])
-    np.testing.assert_allclose(draws.std(axis=0), [0.1, 0.2], rtol=0.08)
-    assert np.abs(draws).max(axis=0)[0] <= 0.4 + 1e-12
+    np.testing.assert_allclose(draws.std(axis=0), [0.08, 0.08], rtol=0.08)
+    assert (np.abs(draws).max(axis=0) <= 0.32 + 1e-12).all()
     # the drawn delay and lag are what the engine flies
     env.reset(seed=7)
     sc = env.unwrapped.scenario
@@ -250,7 +250,7 @@ def test_hard_env_passes_the_checkers_and_scenarios_disperse_the_engine():
     assert phys[tr.P_ENGINE_TIME_CONSTANT] == pytest.approx(0.15 * (1 + sc["engine_time_constant"]))
     # a user's partial dispersion keeps the Hard engine dispersion
     env2 = gym.make("SoftLandingHard-v0", dispersion={"mass": 0.02})
-    assert env2.unwrapped.sigma["ignition_delay"] == 0.1 and env2.unwrapped.sigma["mass"] == 0.02
+    assert env2.unwrapped.sigma["ignition_delay"] == 0.08 and env2.unwrapped.sigma["mass"] == 0.02
 
 
 def test_hard_batch_matches_single_env_kernels():
