@@ -18,11 +18,11 @@ a lit engine is never shut down by a regression error near a <= 0).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,18 +30,50 @@ import numpy as np
 import torch
 import yaml
 
-from agents.train import (
-    ENV_ID,
-    eval_policy,
-    load_hyperparams,
-    make_train_env,
-    rank_key,
-    split_hyperparams,
-    algo_class,
-)
+from agents.config import load_hyperparams, split_hyperparams
+from agents.dataclass_cli import arg, parse
+from agents.policy import algo_class
+from agents.train import ALGOS, eval_policy, make_train_env, save_model
+from softland_env import ENV_ID
+from softland_env.scoring import rank_key
 
 #: Seed of the imitation scenarios (distinct from the harness's validation and test seeds).
 BC_SEED = 777
+#: The action transform flown at inference: a lit engine is never commanded off by a regression
+#: error near a <= 0 (see agents.wrappers.StayLit).
+ACTION_TRANSFORM = "stay_lit"
+
+
+@dataclass
+class ImitateArgs:
+    """Everything an imitation run takes; each field is also a ``python -m agents.bc`` option."""
+
+    algo: str = arg("ppo", "algorithm whose network is fitted", choices=ALGOS)
+    config: str | Path | Mapping[str, Any] | None = arg(
+        None, "rl-zoo3 YAML (the network and its kwargs); default agents/hyperparams/<algo>.yml")
+    output_dir: str | Path | None = arg(None, "where everything goes; default runs/bc_<algo>")
+    seed: int = arg(0, "seed of the network and of the imitation scenarios")
+    episodes: int = arg(1000, "episodes per DAgger round")
+    dagger_rounds: int = arg(4, "DAgger rounds after the first fit on the guidance's own states")
+    epochs: int = arg(8, "epochs over the data per round")
+    dispersion_scale: float = arg(2.0, "dispersion of the imitation scenarios")
+    eval_episodes: int = arg(200, "validation scenarios scoring each round")
+
+    def __post_init__(self) -> None:
+        self.algo = str(self.algo).lower()
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
+        for name, low in (("episodes", 1), ("dagger_rounds", 0), ("epochs", 1),
+                          ("eval_episodes", 1), ("seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        if not self.dispersion_scale >= 0:
+            raise ValueError(f"dispersion_scale must be >= 0, got {self.dispersion_scale!r}")
+
+    @property
+    def run_dir(self) -> Path:
+        return Path(self.output_dir if self.output_dir is not None else f"runs/bc_{self.algo}")
 
 
 class _DaggerRecorder:
@@ -118,49 +150,49 @@ def fit(model: Any, obs: np.ndarray, act: np.ndarray, epochs: int, lr: float = 1
     return loss_value
 
 
-def imitate(algo: str, *, config: Any = None, output_dir: str | Path = "runs/bc", seed: int = 0,
-            episodes: int = 1000, dagger_rounds: int = 4, epochs: int = 8,
-            dispersion_scale: float = 2.0, eval_episodes: int = 200) -> Path:
-    """Build ``algo``'s SB3 model from its YAML, fit it to the guidance with DAgger, keep the best
-    round on the VALIDATION set; returns ``output_dir/best_model.zip``."""
-    from baselines.programme import fuel_bound
-    from softland_env.config import StageParameters
+def imitate(args: ImitateArgs) -> Path:
+    """Build ``args.algo``'s SB3 model from its YAML, fit it to the guidance with DAgger, keep the
+    best round on the VALIDATION set (:func:`softland_env.scoring.rank_key`); returns
+    ``output_dir/best_model.zip``."""
+    from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, make_scenarios
+    from softland_env.params import EnvParams
 
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
+    algo, seed, episodes, dispersion_scale = args.algo, args.seed, args.episodes, args.dispersion_scale
+    dagger_rounds, epochs = args.dagger_rounds, args.epochs
     torch.manual_seed(seed)
-    output_dir = Path(output_dir)
+    output_dir = args.run_dir
     output_dir.mkdir(parents=True, exist_ok=True)
-    hp = load_hyperparams(algo, config)
+    hp = load_hyperparams(algo, args.config)
     settings = split_hyperparams(algo, hp)
     env = make_train_env(1, seed, settings["env_kwargs"], settings["env_wrapper"])
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
-    model.action_transform = "stay_lit"
-    val = make_scenarios(eval_episodes, split="validation")
-    bound, _ = fuel_bound(StageParameters(), val)
+    val = make_scenarios(args.eval_episodes, split="validation")
+    bound, _ = fuel_bound(EnvParams(), val)
     t0 = time.perf_counter()
     obs, act = collect(None, episodes, BC_SEED + seed, dispersion_scale)
     best = None
     log = []
     for rnd in range(dagger_rounds + 1):
         loss = fit(model, obs, act, epochs, lr=1e-3 * 0.75**rnd, seed=seed + rnd)
-        s = evaluate(eval_policy(model), val, fuel_bound=bound).summary
+        s = evaluate(eval_policy(model, ACTION_TRANSFORM), val, fuel_bound=bound).summary
         rec = {"round": rnd, "samples": int(obs.shape[0]), "loss": loss, "p_soft_2": s["p_soft_2"],
                "p_soft_6": s["p_soft_6"], "mean": s["mean"], "fuel_mean": s["fuel_mean"],
                "fuel_bound_ratio": s["fuel_bound_ratio"], "seconds": time.perf_counter() - t0}
         log.append(rec)
         print(json.dumps(rec), flush=True)
-        if best is None or rank_key(s) > best:
+        if best is None or rank_key(s) < best:  # ascending: best first
             best = rank_key(s)
-            model.save(output_dir / "best_model.zip")
+            save_model(model, output_dir / "best_model.zip", ACTION_TRANSFORM)
             (output_dir / "best.json").write_text(json.dumps({**rec, "timesteps": None,
                                                               "rank": list(best)}, indent=2))
         if rnd < dagger_rounds:  # the guidance labels the student's own states
-            o, a = collect(eval_policy(model), episodes, BC_SEED + 1000 * (rnd + 1) + seed,
-                           dispersion_scale)
+            o, a = collect(eval_policy(model, ACTION_TRANSFORM), episodes,
+                           BC_SEED + 1000 * (rnd + 1) + seed, dispersion_scale)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
     wall = time.perf_counter() - t0
-    model.save(output_dir / "final_model.zip")
+    save_model(model, output_dir / "final_model.zip", ACTION_TRANSFORM)
     (output_dir / "config.yml").write_text(yaml.safe_dump({ENV_ID: hp}))
     (output_dir / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in log))
     (output_dir / "run.json").write_text(json.dumps({
@@ -173,20 +205,9 @@ def imitate(algo: str, *, config: Any = None, output_dir: str | Path = "runs/bc"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo")
-    parser.add_argument("--config", default=None)
-    parser.add_argument("--output-dir", default=None, help="default runs/bc_<algo>")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--episodes", type=int, default=1000, help="episodes per DAgger round")
-    parser.add_argument("--dagger-rounds", type=int, default=4)
-    parser.add_argument("--epochs", type=int, default=8, help="epochs over the data per round")
-    parser.add_argument("--dispersion-scale", type=float, default=2.0)
-    args = parser.parse_args(argv)
-    out = imitate(args.algo, config=args.config, output_dir=args.output_dir or f"runs/bc_{args.algo}",
-                  seed=args.seed, episodes=args.episodes, dagger_rounds=args.dagger_rounds,
-                  epochs=args.epochs, dispersion_scale=args.dispersion_scale)
-    print(out)
+    """Command line: ``python -m agents.bc --algo ppo ...``."""
+    args = parse(ImitateArgs, argv, prog="python -m agents.bc", description=__doc__.splitlines()[0])
+    print(imitate(args))
     return 0
 
 

@@ -22,7 +22,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents import PRETRAINED_DIR, load, vecnormalize_path
+from agents.policy import (
+    PRETRAINED_DIR,
+    load,
+    saved_action_transform,
+    vecnormalize_path,
+)
 
 TEST_EPISODES = 1000
 DISPERSION_SCALES = (1.0, 2.0)
@@ -33,14 +38,14 @@ CARD_KEYS = ("p_soft_2", "p_soft_6", "mean", "std", "fuel_mean", "fuel_bound_rat
 def test_figures(policy: Any, n: int = TEST_EPISODES) -> dict[str, dict[str, Any]]:
     """Test-set figures at each dispersion scale: the harness summary plus the std of fuel and of
     fuel / bound (used by the tests' tolerances)."""
-    from baselines.programme import fuel_bound
-    from softland_env.config import StageParameters
+    from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, make_scenarios
+    from softland_env.params import EnvParams
 
     out = {}
     for scale in DISPERSION_SCALES:
         scenarios = make_scenarios(n, split="test", dispersion_scale=scale)
-        bound, _ = fuel_bound(StageParameters(), scenarios)
+        bound, _ = fuel_bound(EnvParams(), scenarios)
         res = evaluate(policy, scenarios, fuel_bound=bound)
         fig = {k: res.summary[k] for k in CARD_KEYS}
         fig["fuel_std"] = float(np.std(res.records["fuel_used"], ddof=1))
@@ -83,6 +88,8 @@ def write_card(algo: str, run_dir: Path, command: str, model: str = "best_model.
         "machine": f"{platform.machine()}, 2 CPU cores, torch threads 1 (torch {torch.__version__}, "
                    f"SB3 {stable_baselines3.__version__})",
         "hyperparameters": config,
+        # what agents.load replays at inference (recorded in the zip's data; agents.policy)
+        "action_transform": saved_action_transform(dst),
         "test_set": {"split": "test", "episodes": TEST_EPISODES,
                      "by_dispersion_scale": figures},
         "notes": notes,
@@ -104,7 +111,8 @@ def markdown(card: dict[str, Any]) -> str:
     v = card["validation_at_selection"]
     return f"""# Pretrained {card['algo'].upper()} agent for SoftLanding-v0
 
-File: `agents/pretrained/{card['file']}` (load with `agents.load("{card['name']}")`).
+File: `agents/pretrained/{card['file']}` (load with `agents.load("{card['name']}")`; action
+transform at inference: `{card['action_transform']}`).
 Machine-readable card: `agents/pretrained/{card['name']}.json`.
 
 ## Training

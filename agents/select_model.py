@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 
 from agents import load
-from baselines.programme import fuel_bound
-from softland_env.config import StageParameters
+from softland_env.bound import fuel_bound
 from softland_env.harness import evaluate, make_scenarios
+from softland_env.params import EnvParams
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     sets = {s: make_scenarios(args.episodes, split="validation", dispersion_scale=s)
             for s in args.scales}
-    bounds = {s: fuel_bound(StageParameters(), sc)[0] for s, sc in sets.items()}
+    bounds = {s: fuel_bound(EnvParams(), sc)[0] for s, sc in sets.items()}
     for path in args.models:
         cells = []
         for s in args.scales:

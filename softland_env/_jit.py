@@ -123,6 +123,14 @@ def njit(func: Callable[..., Any]) -> Any:
     return _compile(func, nogil=True)
 
 
+def njit_inline(func: Callable[..., Any]) -> Any:
+    """As :func:`njit`, inlined by numba into its callers: for small helpers that take arrays,
+    whose call (each array passed as its ~7 exploded fields) would cost ~20 ns per row."""
+    if not HAVE_NUMBA:
+        return func
+    return _compile(func, nogil=True, inline="always")
+
+
 def njit_parallel(func: Callable[..., Any]) -> Any:
     """As :func:`njit`, with ``parallel=True`` (``prange`` loops over numba's threads)."""
     if not HAVE_NUMBA:
@@ -130,4 +138,4 @@ def njit_parallel(func: Callable[..., Any]) -> Any:
     return _compile(func, nogil=True, parallel=True)
 
 
-__all__ = ["HAVE_NUMBA", "THREADING_LAYER", "cache_root", "njit", "njit_parallel"]
+__all__ = ["HAVE_NUMBA", "THREADING_LAYER", "cache_root", "njit", "njit_inline", "njit_parallel"]

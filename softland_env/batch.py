@@ -24,8 +24,9 @@ from softland_env.config import (
     N_SCENARIO,
     SCENARIO_KEYS,
     STUDY_KEYS,
+    TRUNCATION_SIGMAS,
     as_scenario_array,
-    truncated_normals,
+    complete_truncated,
     validate_dispersion,
     validate_scenario,
 )
@@ -336,7 +337,7 @@ class StageBatch:
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.rng_seeds: list[int | None] = [None] * n
         self.initialized = np.zeros(n, dtype=np.bool_)
-        self._all_rows = np.ones(n, dtype=np.bool_)
+        self._every_row = np.zeros(0, dtype=np.bool_)  # an empty mask: step every row
         self._renderer: Any = None
 
     @property
@@ -370,7 +371,7 @@ class StageBatch:
         """
         self._step_kernel(
             self.state, self.physical, self.cfg, np.ascontiguousarray(actions, dtype=np.float64),
-            self._all_rows if active is None else active, obs, rewards, terminated, truncated,
+            self._every_row if active is None else active, obs, rewards, terminated, truncated,
         )
 
     def step_fresh(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -425,7 +426,7 @@ class StageBatch:
         values = np.zeros((count, len(SCENARIO_KEYS)), dtype=np.float64)
         drawn = np.ones(count, dtype=np.bool_)
         keys = np.zeros(count, dtype=np.float64)
-        rngs, draw_counts = self.rngs, self._draw_counts
+        rngs, draw_counts, noisy = self.rngs, self._draw_counts, self.noisy
         for k, i in enumerate(index_array.tolist()):
             if new_rngs is not None and new_rngs[k] is not None:
                 rngs[i], self.rng_seeds[i] = new_rngs[k]
@@ -438,8 +439,12 @@ class StageBatch:
             else:
                 m = draw_counts[i]
                 if m:
-                    truncated_normals(rng, m, values[k, :m])
-            if self.noisy:
+                    rng.standard_normal(out=values[k, :m])
+                    # the rare redraw beyond 4 sigma (~3e-4 per scenario): one check for all
+                    # rows would miss the noise key drawn next, so check this row now
+                    if m and abs(values[k, :m]).max() > TRUNCATION_SIGMAS:
+                        complete_truncated(rng, values[k, :m])
+            if noisy:
                 keys[k] = draw_noise_key(rng)
         self._fill(index_array, values, drawn, keys)
 

@@ -97,15 +97,21 @@ def truncated_normals(rng: np.random.Generator, count: int, out: np.ndarray | No
     if count == 0:
         return out
     rng.standard_normal(out=out)
-    bad = np.abs(out) > TRUNCATION_SIGMAS
-    if not bad.any():
-        return out
-    kept = list(out[~bad])
+    if np.abs(out).max() > TRUNCATION_SIGMAS:
+        complete_truncated(rng, out)
+    return out
+
+
+def complete_truncated(rng: np.random.Generator, out: np.ndarray) -> None:
+    """Finish :func:`truncated_normals` on ``out``, which holds one block of ``len(out)`` draws
+    just taken from ``rng``: drop those beyond 4 sigma and continue the stream (batched callers
+    draw every env's block first and complete only the rare ones that need it)."""
+    count = len(out)
+    kept = list(out[np.abs(out) <= TRUNCATION_SIGMAS])
     while len(kept) < count:
         more = rng.standard_normal(count - len(kept))
         kept.extend(more[np.abs(more) <= TRUNCATION_SIGMAS])
     out[:] = kept
-    return out
 
 
 def sample_scenarios(

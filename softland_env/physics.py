@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 
-from softland_env._jit import HAVE_NUMBA, njit, njit_parallel
+from softland_env._jit import HAVE_NUMBA, njit, njit_inline, njit_parallel
 
 # The study's air-density polynomial, rho(h) = R0 + R1 k + R2 k^2 + R3 k^3 [kg/m^3], k = h / 1000 m.
 RHO_COEFFS = (1.22235514, -0.11422776, 0.00368329, -0.404e-3)
@@ -339,6 +339,7 @@ __all__ = [
     "EV_STOP",
     "HAVE_NUMBA",
     "njit",
+    "njit_inline",
     "njit_parallel",
     "RHO_COEFFS",
     "acceleration",

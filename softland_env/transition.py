@@ -26,6 +26,7 @@ from softland_env.physics import (
     advance,
     advance_engine,
     njit,
+    njit_inline,
     njit_parallel,
     specific_force,
 )
@@ -177,10 +178,70 @@ def episode_values_batch(cfg, scenarios, out):
 
 
 @njit
-def _engine_command(state, scenario, cfg, command):
-    """Apply the engine command for the coming cycle to the state row; returns the flow [kg/s]
-    at the start of the cycle. Lighting an engine that is off uses an ignition; with an ignition
-    delay it is then starting until the onset instant (a command of 0 aborts the start)."""
+def _advance_with_engine(state, scenario, cfg, flow):
+    """One cycle of :func:`env_step` with the engine's dynamics: free fall up to the thrust onset
+    (located inside the cycle), then the lagged burn; updates the engine's state columns and the
+    burn time. Kept out of ``env_step`` so the study's path stays small where it is inlined."""
+    h = state[S_ALTITUDE]
+    v = state[S_SPEED]
+    m = state[S_MASS]
+    beta = scenario[P_EXHAUST_VELOCITY]
+    drag = scenario[P_DRAG_AREA]
+    gravity = cfg[C_GRAVITY]
+    dry_mass = cfg[C_DRY_MASS]
+    dt = cfg[C_DT]
+    substeps = int(cfg[C_SUBSTEPS])
+    lag = scenario[P_ENGINE_TIME_CONSTANT]
+    engine = state[S_ENGINE]
+    elapsed = 0.0
+    events = 0
+    stop_altitude = -1.0
+    lit_time = 0.0
+    run_time = dt
+    if engine == ENGINE_STARTING:
+        to_onset = state[S_ONSET_TIME] - state[S_TIME]
+        if to_onset >= dt:
+            run_time = 0.0
+            to_onset = dt
+        # free fall up to the onset instant, located inside the cycle
+        h, v, m, _f, elapsed, events, stop_altitude = advance(
+            h, v, m, 0.0, to_onset, beta, drag, gravity, dry_mass, 0.0, 1
+        )
+        if run_time > 0.0 and (events & EV_LEVEL) == 0:
+            run_time = dt - to_onset
+            engine = ENGINE_RUNNING
+            state[S_ONSET_TIME] = -1.0
+            flow = state[S_COMMAND] if lag <= 0.0 else 0.0
+        else:
+            run_time = 0.0
+    if run_time > 0.0:
+        command_now = state[S_COMMAND] if engine == ENGINE_RUNNING else 0.0
+        h, v, m, flow, more, ev, stop, lit_time = advance_engine(
+            h, v, m, flow if engine == ENGINE_RUNNING else 0.0, run_time, beta, drag, gravity,
+            dry_mass, 0.0, substeps, command_now, lag,
+        )
+        elapsed += more
+        events |= ev
+        if stop >= 0.0:
+            stop_altitude = stop
+        if engine == ENGINE_RUNNING and (ev & (EV_STOP | EV_BURNOUT)) != 0:
+            engine = ENGINE_OFF
+    state[S_BURN_TIME] += lit_time
+    state[S_ENGINE] = engine
+    if engine == ENGINE_OFF:
+        flow = 0.0
+        state[S_COMMAND] = 0.0
+    return h, v, m, flow, elapsed, events, stop_altitude
+
+
+@njit
+def env_step(state, scenario, cfg, action):
+    """Apply one action for one cycle, in place. Returns ``(reward, terminated, truncated)``."""
+    command = throttle_to_flow(action, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW])
+    # The engine command for the cycle (written out here, not in a helper: passing the rows to
+    # a function costs ~17 ns a row even inlined). Lighting an engine that is off uses an
+    # ignition; with an ignition delay it is then starting until the onset instant, and a
+    # command of 0 aborts the start.
     engine = state[S_ENGINE]
     flow = state[S_FLOW]
     if command > 0.0:
@@ -189,30 +250,23 @@ def _engine_command(state, scenario, cfg, command):
                 state[S_IGNITIONS_LEFT] -= 1.0
                 if state[S_IGNITION_ALTITUDE] < 0.0:
                     state[S_IGNITION_ALTITUDE] = state[S_ALTITUDE]
-                delay = scenario[P_IGNITION_DELAY]
-                if delay > 0.0:
+                if scenario[P_IGNITION_DELAY] > 0.0:
                     engine = ENGINE_STARTING
-                    state[S_ONSET_TIME] = state[S_TIME] + delay
+                    state[S_ONSET_TIME] = state[S_TIME] + scenario[P_IGNITION_DELAY]
                 else:
                     engine = ENGINE_RUNNING
                     # with a lag the flow starts from 0 at onset
                     flow = command if scenario[P_ENGINE_TIME_CONSTANT] <= 0.0 else 0.0
+                state[S_ENGINE] = engine
         elif engine == ENGINE_RUNNING and scenario[P_ENGINE_TIME_CONSTANT] <= 0.0:
             flow = command
-    else:
-        engine = ENGINE_OFF
+        if engine != ENGINE_OFF:
+            state[S_COMMAND] = command
+    elif engine != ENGINE_OFF:
         flow = 0.0
+        state[S_ENGINE] = ENGINE_OFF
+        state[S_COMMAND] = 0.0
         state[S_ONSET_TIME] = -1.0
-    state[S_ENGINE] = engine
-    state[S_COMMAND] = command if engine != ENGINE_OFF else 0.0
-    return flow
-
-
-@njit
-def env_step(state, scenario, cfg, action):
-    """Apply one action for one cycle, in place. Returns ``(reward, terminated, truncated)``."""
-    command = throttle_to_flow(action, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW])
-    flow = _engine_command(state, scenario, cfg, command)
     mass_before = state[S_MASS]
     beta = scenario[P_EXHAUST_VELOCITY]
     drag = scenario[P_DRAG_AREA]
@@ -230,50 +284,13 @@ def env_step(state, scenario, cfg, action):
         )
         if flow_lit > 0.0:  # the flow is constant while lit, so the burn lasted fuel / flow
             state[S_BURN_TIME] += (mass_before - m) / flow_lit
-        if flow <= 0.0:
+        if flow <= 0.0 and state[S_ENGINE] != ENGINE_OFF:
             state[S_ENGINE] = ENGINE_OFF
             state[S_COMMAND] = 0.0
     else:
-        lag = scenario[P_ENGINE_TIME_CONSTANT]
-        engine = state[S_ENGINE]
-        elapsed = 0.0
-        events = 0
-        stop_altitude = -1.0
-        lit_time = 0.0
-        run_time = dt
-        if engine == ENGINE_STARTING:
-            to_onset = state[S_ONSET_TIME] - state[S_TIME]
-            if to_onset >= dt:
-                run_time = 0.0
-                to_onset = dt
-            # free fall up to the onset instant, located inside the cycle
-            h, v, m, _f, elapsed, events, stop_altitude = advance(
-                h, v, m, 0.0, to_onset, beta, drag, gravity, dry_mass, 0.0, 1
-            )
-            if run_time > 0.0 and (events & EV_LEVEL) == 0:
-                run_time = dt - to_onset
-                engine = ENGINE_RUNNING
-                state[S_ONSET_TIME] = -1.0
-                flow = state[S_COMMAND] if lag <= 0.0 else 0.0
-            else:
-                run_time = 0.0
-        if run_time > 0.0:
-            command_now = state[S_COMMAND] if engine == ENGINE_RUNNING else 0.0
-            h, v, m, flow, more, ev, stop, lit_time = advance_engine(
-                h, v, m, flow if engine == ENGINE_RUNNING else 0.0, run_time, beta, drag, gravity,
-                dry_mass, 0.0, substeps, command_now, lag,
-            )
-            elapsed += more
-            events |= ev
-            if stop >= 0.0:
-                stop_altitude = stop
-            if engine == ENGINE_RUNNING and (ev & (EV_STOP | EV_BURNOUT)) != 0:
-                engine = ENGINE_OFF
-        state[S_BURN_TIME] += lit_time
-        state[S_ENGINE] = engine
-        if engine == ENGINE_OFF:
-            flow = 0.0
-            state[S_COMMAND] = 0.0
+        h, v, m, flow, elapsed, events, stop_altitude = _advance_with_engine(
+            state, scenario, cfg, flow
+        )
     fuel = mass_before - m
     if (events & EV_STOP) != 0 and state[S_STOP_ALTITUDE] < 0.0:
         state[S_STOP_ALTITUDE] = stop_altitude
@@ -376,15 +393,28 @@ _INV_FUEL_SCALE = 1.0 / FUEL_SCALE
 
 
 @njit
+def observe_truth(state, cfg, out):
+    """Write the observation of a state row from its true values into ``out`` (float32, see the
+    env's table): what :func:`observe` writes when the sensors are perfect (v0)."""
+    _write_observation(state, cfg, out, state[S_ALTITUDE], state[S_SPEED], state[S_SPECIFIC_FORCE])
+
+
+@njit
 def observe(state, cfg, out):
-    """Write the observation of a state row into ``out`` (float32, see the env's table)."""
-    # multiplications by reciprocals: divisions were a third of the per-env cost of a vector step
+    """Write the observation of a state row into ``out`` (float32, see the env's table), from the
+    sensors' readings (:func:`measurement`)."""
     if cfg[C_MEASURED] == 0.0:
-        h = state[S_ALTITUDE]
-        v = state[S_SPEED]
-        f = state[S_SPECIFIC_FORCE]
+        _write_observation(
+            state, cfg, out, state[S_ALTITUDE], state[S_SPEED], state[S_SPECIFIC_FORCE]
+        )
     else:
         h, v, f = measurement(state, cfg)
+        _write_observation(state, cfg, out, h, v, f)
+
+
+@njit_inline
+def _write_observation(state, cfg, out, h, v, f):
+    # multiplications by reciprocals: divisions were a third of the per-env cost of a vector step
     out[0] = h * cfg[C_INV_ALTITUDE_SCALE]
     out[1] = v * _INV_SPEED_SCALE
     out[2] = f * _INV_ACCEL_SCALE
@@ -483,35 +513,50 @@ if HAVE_NUMBA:
 
     _env_step_inline = _inline_copy(env_step)
     _observe_inline = _inline_copy(observe)
+    _observe_truth_inline = _inline_copy(observe_truth)
 else:  # pragma: no cover - plain Python
     prange = range
     _env_step_inline = env_step
     _observe_inline = observe
+    _observe_truth_inline = observe_truth
 
 
 @njit
 def step_rows(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
-    """:func:`env_step` and :func:`observe` on the rows where ``active`` is True, inlined; the other
-    rows and their outputs are left untouched.
+    """:func:`env_step` and :func:`observe` on the rows where ``active`` is True (an empty
+    ``active`` means every row), inlined; the other rows and their outputs are left untouched.
 
     What every batched front end steps with (the vector env, the SB3 VecEnv, the harness). Inlining
     is ~30 % faster than calling; the observations are written in a second pass, whose short,
-    branch-light loop pipelines across rows (~7 % of the time of a fused loop).
+    branch-light loop pipelines across rows (~7 % of the time of a fused loop). Its branches on
+    the mask and on the sensors are taken once, outside the loop, for the same reason.
     """
-    for i in range(state.shape[0]):
-        if active[i]:
+    n = state.shape[0]
+    every = active.shape[0] == 0
+    for i in range(n):
+        if every or active[i]:
             r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
             rewards[i] = r
             terminated[i] = te
             truncated[i] = tr_
-    for i in range(state.shape[0]):
-        if active[i]:
-            _observe_inline(state[i], cfg, obs[i])
+    if cfg[C_MEASURED] == 0.0:
+        if every:
+            for i in range(n):
+                _observe_truth_inline(state[i], cfg, obs[i])
+        else:
+            for i in range(n):
+                if active[i]:
+                    _observe_truth_inline(state[i], cfg, obs[i])
+    else:
+        for i in range(n):
+            if every or active[i]:
+                _observe_inline(state[i], cfg, obs[i])
 
 
 def _step_rows_parallel(state, scenario, cfg, actions, active, obs, rewards, terminated, truncated):
+    every = active.shape[0] == 0
     for i in prange(state.shape[0]):
-        if active[i]:
+        if every or active[i]:
             r, te, tr_ = _env_step_inline(state[i], scenario[i], cfg, actions[i])
             rewards[i] = r
             terminated[i] = te

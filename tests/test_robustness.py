@@ -401,7 +401,7 @@ SoftLanding-v0:
   n_steps: 64
   batch_size: 64
   n_epochs: 1
-  policy_kwargs: "dict(net_arch=[16])"
+  policy_kwargs: {net_arch: [16]}
   env_kwargs:
     max_time: 4.0
 """

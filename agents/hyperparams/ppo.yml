@@ -12,7 +12,11 @@ SoftLanding-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   normalize: false
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs:
+    log_std_init: -1.0
+    net_arch:
+      pi: [64, 64]
+      vf: [64, 64]
   env_wrapper: agents.wrappers.LitThrottle
   callback:
     - agents.callbacks.InitialActionBias:

@@ -12,7 +12,8 @@ SoftLanding-v0:
   gradient_steps: 2
   ent_coef: 'auto'
   normalize: false
-  policy_kwargs: "dict(net_arch=[64, 64])"
+  policy_kwargs:
+    net_arch: [64, 64]
   callback:
     - agents.callbacks.InitialActionBias:
         bias: -2.5

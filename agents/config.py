@@ -1,0 +1,190 @@
+"""Hyperparameter files (rl-zoo3's YAML format) read as data, for :mod:`agents.train` and :mod:`agents.bc`.
+
+A file holds one entry under the top key ``SoftLanding-v0``. It is parsed with ``yaml.safe_load``
+and nothing in it is evaluated as Python:
+
+- ``policy_kwargs`` and ``normalize`` are YAML mappings (``policy_kwargs: {net_arch: [64, 64]}``),
+  not Python source strings such as ``"dict(net_arch=[64, 64])"``, which raise ``ValueError``;
+- ``learning_rate``, ``clip_range``, ``clip_range_vf``: a number, or ``lin_<float>`` (rl-zoo3's
+  linear decay from ``<float>`` to 0 over the run), parsed by :func:`parse_schedule`;
+- ``env_kwargs``: settings of the env, each the name of a field of
+  :class:`softland_env.params.EnvParams` (checked against ``EnvParams.field_names()``, values
+  validated by ``EnvParams`` itself);
+- ``env_wrapper``: one dotted gym wrapper name (``agents.wrappers.LitThrottle``), ``callback``: a
+  dotted callback class name or a list of names / ``{name: kwargs}``, as rl-zoo3 reads them.
+
+rl-zoo3 (2.9.2) reads the same files: it evaluates ``policy_kwargs`` only when it is a string and
+passes a mapping through, and it parses ``lin_<float>`` the same way.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from softland_env import ENV_ID
+from softland_env.params import EnvParams
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+OFF_POLICY = ("sac", "td3")
+#: Hyperparameters that may be a schedule (rl-zoo3's list).
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+#: Keys rl-zoo3 knows that agents.train does not implement.
+UNSUPPORTED_KEYS = ("frame_stack", "vec_env_wrapper", "replay_buffer_class", "replay_buffer_kwargs",
+                    "monitor_kwargs")
+_LIN = re.compile(r"lin_(?P<value>[-+0-9.eE]+)")
+
+
+def load_hyperparams(algo: str, config: str | Path | Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The ``SoftLanding-v0`` entry of an rl-zoo3 hyperparameter file (default ``hyperparams/<algo>.yml``).
+
+    ``config`` may be a path to such a file or an already-parsed mapping (either the entry itself or
+    a file's content with the ``SoftLanding-v0`` top key).
+    """
+    if config is None:
+        config = HYPERPARAMS_DIR / f"{algo}.yml"
+    if isinstance(config, Mapping):
+        data: Any = dict(config)
+    else:
+        path = Path(config)
+        if not path.is_file():
+            raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+        data = yaml.safe_load(path.read_text())
+    if isinstance(data, Mapping) and ENV_ID in data:
+        data = data[ENV_ID]
+    if not isinstance(data, Mapping):
+        raise ValueError(f"hyperparameters must be a mapping (under the key {ENV_ID!r})")
+    return dict(data)
+
+
+def linear_schedule(initial: float) -> Callable[[float], float]:
+    """rl-zoo3's ``lin_<value>``: decays linearly from ``initial`` to 0 over the run."""
+
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+def parse_schedule(key: str, value: Any) -> float | Callable[[float], float]:
+    """A number, or a schedule from ``lin_<float>``; anything else raises ``ValueError``."""
+    if isinstance(value, bool):
+        raise ValueError(f"{key} must be a number or 'lin_<float>', got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        match = _LIN.fullmatch(value.strip())
+        try:
+            if match:
+                return linear_schedule(float(match["value"]))
+            return float(value)  # YAML 1.1 reads 3e-4 (no dot) as a string
+        except ValueError:
+            pass
+    raise ValueError(f"{key} must be a number or 'lin_<float>' (e.g. lin_3e-4), got {value!r}")
+
+
+def _mapping(key: str, value: Any) -> dict[str, Any]:
+    if isinstance(value, str):
+        raise ValueError(
+            f"{key} must be a YAML mapping (e.g. {key}: {{net_arch: [64, 64]}}), got the string "
+            f"{value!r}: configuration strings are not evaluated as Python")
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{key} must be a YAML mapping, got {type(value).__name__} {value!r}")
+    if not all(isinstance(k, str) for k in value):
+        raise ValueError(f"{key}: every key must be a string, got {list(value)!r}")
+    return dict(value)
+
+
+def check_env_kwargs(env_kwargs: Any) -> dict[str, Any]:
+    """``env_kwargs`` as a dict whose keys are all :class:`EnvParams` fields, values validated."""
+    env_kwargs = _mapping("env_kwargs", env_kwargs if env_kwargs is not None else {})
+    known = EnvParams.field_names()
+    unknown = sorted(set(env_kwargs) - set(known))
+    if unknown:
+        raise ValueError(f"env_kwargs: unknown setting(s) {unknown}; the env's settings are the "
+                         f"fields of softland_env.params.EnvParams: {list(known)}")
+    EnvParams(**env_kwargs)  # each value checked once, by the settings object
+    return env_kwargs
+
+
+def import_dotted(name: Any, what: str) -> Any:
+    """The object at a dotted path ``package.module.Name``."""
+    module, _, attr = str(name).rpartition(".")
+    if not module or not isinstance(name, str):
+        raise ValueError(f"{what} must be a dotted name (package.module.Name), got {name!r}")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"{what} {name!r} cannot be imported: {exc}") from None
+
+
+def make_callbacks(spec: Any) -> list[Any]:
+    """Callbacks from rl-zoo3's ``callback`` entry: a dotted class name, or a list of names / {name: kwargs}."""
+    if not spec:
+        return []
+    items = spec if isinstance(spec, list) else [spec]
+    out = []
+    for item in items:
+        if isinstance(item, Mapping):
+            if len(item) != 1:
+                raise ValueError(f"callback: one {{name: kwargs}} per list item, got {dict(item)!r}")
+            name, kwargs = next(iter(item.items()))
+        else:
+            name, kwargs = item, None
+        out.append(import_dotted(name, "callback")(**_mapping(f"callback {name} kwargs", kwargs or {})))
+    return out
+
+
+def split_hyperparams(algo: str, hp: Mapping[str, Any]) -> dict[str, Any]:
+    """Split rl-zoo3 hyperparameters into env settings and the algorithm's constructor kwargs.
+
+    Returns ``n_envs``, ``n_timesteps``, ``policy``, ``env_kwargs``, ``normalize`` (bool) and
+    ``normalize_kwargs`` (VecNormalize kwargs), ``callbacks`` (instances), ``env_wrapper`` (dotted
+    name or None) and ``model_kwargs``.
+    """
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    hp = dict(hp)
+    for key in UNSUPPORTED_KEYS:
+        if hp.get(key):
+            raise ValueError(f"hyperparameter {key!r} is not supported by agents.train")
+        hp.pop(key, None)
+    normalize = hp.pop("normalize", False)
+    normalize_kwargs = {} if isinstance(normalize, bool) else _mapping("normalize", normalize)
+    out: dict[str, Any] = {
+        "n_envs": int(hp.pop("n_envs", 1)),
+        "n_timesteps": int(float(hp.pop("n_timesteps", 1e6))),
+        "policy": hp.pop("policy", "MlpPolicy"),
+        "env_kwargs": check_env_kwargs(hp.pop("env_kwargs", None)),
+        # rl-zoo3: true, or a mapping of VecNormalize kwargs (normalization on)
+        "normalize": normalize is True or not isinstance(normalize, bool),
+        "normalize_kwargs": normalize_kwargs,
+    }
+    out["callbacks"] = make_callbacks(hp.pop("callback", None))
+    out["env_wrapper"] = hp.pop("env_wrapper", None)
+    if out["env_wrapper"] is not None and not isinstance(out["env_wrapper"], str):
+        raise ValueError("env_wrapper must be one dotted class name (e.g. agents.wrappers.StayLit)")
+    policy_kwargs = hp.pop("policy_kwargs", None)
+    if policy_kwargs is not None:
+        policy_kwargs = _mapping("policy_kwargs", policy_kwargs)
+        if policy_kwargs:
+            hp["policy_kwargs"] = policy_kwargs
+    for key in SCHEDULE_KEYS:
+        if key in hp:
+            hp[key] = parse_schedule(key, hp[key])
+    noise_type = hp.pop("noise_type", None)
+    noise_std = float(hp.pop("noise_std", 0.1))
+    if noise_type == "normal":
+        hp["action_noise"] = NormalActionNoise(np.zeros(1), noise_std * np.ones(1))
+    elif noise_type is not None:
+        raise ValueError(f"noise_type {noise_type!r} is not supported (only 'normal')")
+    if algo in OFF_POLICY and isinstance(hp.get("train_freq"), list):
+        hp["train_freq"] = tuple(hp["train_freq"])
+    out["model_kwargs"] = hp
+    return out

@@ -1,0 +1,141 @@
+"""agents.train and agents.bc: short real training runs (PPO, SAC, DAgger), save/reload, resume."""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import agents
+from agents import bc as B
+from agents import train as T
+from agents.policy import saved_action_transform
+from softland_env import ENV_ID, scoring
+
+TINY_PPO = {
+    "n_envs": 4, "policy": "MlpPolicy", "n_steps": 128, "batch_size": 128, "n_epochs": 2,
+    "gamma": 0.999, "policy_kwargs": {"log_std_init": -1.0, "net_arch": [16, 16]},
+    "env_wrapper": "agents.wrappers.StayLit",
+    "callback": [{"agents.callbacks.InitialActionBias": {"bias": -1.0}}],
+    "env_kwargs": {"dispersion_scale": 2.0},
+}
+TINY_SAC = {
+    "n_envs": 4, "policy": "MlpPolicy", "learning_starts": 200, "batch_size": 64,
+    "buffer_size": 5000, "train_freq": 4, "gradient_steps": 1,
+    "policy_kwargs": {"net_arch": [16, 16]}, "env_wrapper": "agents.wrappers.StayLit",
+}
+
+
+def _obs_batch(n: int = 64) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(0.0, 1.0, size=(n, 7)).astype(np.float32)
+    obs[: n // 2, 3] = 0.0  # half unlit, to exercise the StayLit transform both ways
+    return obs
+
+
+def _read_jsonl(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def _assert_best_is_first_minimum_of_rank_key(out: Path) -> None:
+    evals = _read_jsonl(out / "evaluations.jsonl")
+    best = json.loads((out / "best.json").read_text())
+    first_min = min(evals, key=scoring.rank_key)  # min() keeps the first of equal keys
+    assert {k: best[k] for k in first_min} == pytest.approx(first_min, nan_ok=True)
+    assert best["rank"] == pytest.approx(list(scoring.rank_key(best)), nan_ok=True)
+
+
+def test_model_selection_uses_the_env_layers_rank_key() -> None:
+    assert not hasattr(T, "rank_key") or T.rank_key is scoring.rank_key
+    assert not hasattr(B, "rank_key") or B.rank_key is scoring.rank_key
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo,config,steps", [("ppo", TINY_PPO, 1024), ("sac", TINY_SAC, 800)])
+def test_short_training_saves_reloads_and_resumes(tmp_path: Path, algo, config, steps) -> None:
+    out = tmp_path / algo
+    if algo == "ppo":  # through the command line and a YAML file
+        path = tmp_path / "tiny.yml"
+        path.write_text(yaml.safe_dump({ENV_ID: config}))
+        assert T.main(["--algo", algo, "--config", str(path), "--total-timesteps", str(steps // 2),
+                       "--seed", "1", "--output-dir", str(out), "--eval-freq", str(steps // 4),
+                       "--eval-episodes", "10", "--checkpoint-freq", str(steps // 2),
+                       "--no-progress"]) == 0
+        final = out / "final_model.zip"
+    else:  # through the Python API and a mapping
+        final = T.train(T.TrainArgs(algo=algo, config=config, total_timesteps=steps // 2, seed=1,
+                                    output_dir=out, eval_freq=steps // 4, eval_episodes=10,
+                                    checkpoint_freq=steps // 2, progress=False))
+    assert final.is_file() and (out / "best_model.zip").is_file()
+    assert len((out / "evaluations.jsonl").read_text().splitlines()) >= 2
+    _assert_best_is_first_minimum_of_rank_key(out)
+    assert list((out / "tb").rglob("events.out.tfevents*")), "no TensorBoard log"
+    ckpt = T.last_checkpoint(out / "checkpoints")
+    assert ckpt is not None and ckpt[1] == steps // 2
+    if algo == "sac":
+        assert list((out / "checkpoints").glob("*replay_buffer*.pkl"))
+    # every zip records the transform of its training wrapper
+    for zip_path in (final, out / "best_model.zip", ckpt[0]):
+        assert saved_action_transform(zip_path) == "stay_lit", zip_path
+    written = yaml.safe_load((out / "config.yml").read_text())[ENV_ID]
+    assert written["policy_kwargs"] == config["policy_kwargs"]
+    # same actions after a save / reload round trip
+    obs = _obs_batch()
+    first = agents.load(final, algo=algo)
+    assert first.action_transform == "stay_lit" and not hasattr(first.model, "action_transform")
+    a1, _ = first.predict(obs, deterministic=True)
+    first.save(tmp_path / "again.zip")
+    a2, _ = agents.load(tmp_path / "again.zip").predict(obs, deterministic=True)
+    np.testing.assert_array_equal(a1, a2)
+    agents.load(ckpt[0], algo=algo)  # the checkpoint loads too
+    assert np.all(a1[obs[:, 3] > 0] > 0), "StayLit: a lit engine is never commanded off"
+    # resume continues to the new total
+    T.train(T.TrainArgs(algo=algo, config=config, total_timesteps=steps, seed=1, output_dir=out,
+                        resume=True, eval_freq=0, checkpoint_freq=0, progress=False))
+    run = json.loads((out / "run.json").read_text())
+    assert run["resumed"] and run["num_timesteps"] >= steps
+    assert saved_action_transform(final) == "stay_lit"
+
+
+@pytest.mark.slow
+def test_short_imitation_run(tmp_path: Path) -> None:
+    args = B.ImitateArgs(algo="ppo", config=TINY_PPO, output_dir=tmp_path / "bc", episodes=20,
+                         dagger_rounds=1, epochs=1, eval_episodes=20)
+    best = B.imitate(args)
+    out = tmp_path / "bc"
+    assert best == out / "best_model.zip" and (out / "final_model.zip").is_file()
+    assert len(_read_jsonl(out / "evaluations.jsonl")) == 2
+    _assert_best_is_first_minimum_of_rank_key(out)
+    policy = agents.load(best, algo="ppo")
+    assert policy.action_transform == B.ACTION_TRANSFORM == "stay_lit"
+    run = json.loads((out / "run.json").read_text())
+    assert run["method"] == "dagger-from-guidance" and run["dagger_rounds"] == 1
+    assert math.isfinite(_read_jsonl(out / "evaluations.jsonl")[-1]["loss"])
+
+
+def test_imitation_cli_is_the_dataclass() -> None:
+    from agents.dataclass_cli import parse
+
+    args = parse(B.ImitateArgs, ["--algo", "sac", "--episodes", "5", "--dagger-rounds", "0",
+                                 "--dispersion-scale", "1.5"])
+    assert args == B.ImitateArgs(algo="sac", episodes=5, dagger_rounds=0, dispersion_scale=1.5)
+    assert args.run_dir == Path("runs/bc_sac")
+    with pytest.raises(SystemExit):
+        parse(B.ImitateArgs, ["--rounds", "3"])
+
+
+def test_resume_skips_a_truncated_checkpoint(tmp_path: Path) -> None:
+    good = tmp_path / f"{T.CHECKPOINT_PREFIX}_100_steps.zip"
+    with zipfile.ZipFile(good, "w") as zf:
+        zf.writestr("data", "{}")
+    bad = tmp_path / f"{T.CHECKPOINT_PREFIX}_200_steps.zip"
+    bad.write_bytes(good.read_bytes()[:20])  # interrupted mid-save
+    assert T.last_checkpoint(tmp_path) == (good, 100)
+    bad.unlink()
+    good.unlink()
+    assert T.last_checkpoint(tmp_path) is None
