@@ -31,5 +31,13 @@ from agents.policy import (
     vecnormalize_path,
 )
 
-__all__ = ["PRETRAINED_DIR", "SUPPORTED_ALGOS", "InferencePolicy", "available", "detect_algo",
-           "load", "model_card", "vecnormalize_path"]
+__all__ = [
+    "PRETRAINED_DIR",
+    "SUPPORTED_ALGOS",
+    "InferencePolicy",
+    "available",
+    "detect_algo",
+    "load",
+    "model_card",
+    "vecnormalize_path",
+]

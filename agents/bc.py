@@ -1,4 +1,4 @@
-"""Warm start by imitation: fit an SB3 policy's deterministic action to the classical guidance (DAgger).
+"""Warm start by imitation (DAgger): fit an SB3 policy's deterministic action to the guidance.
 
 Why: in our probes (see agents/README.md) PPO and SAC from scratch did not find the hoverslam in
 the time box: per-step Gaussian exploration lights the single engine in the first cycles and they
@@ -50,7 +50,8 @@ class ImitateArgs:
 
     algo: str = arg("ppo", "algorithm whose network is fitted", choices=ALGOS)
     config: str | Path | Mapping[str, Any] | None = arg(
-        None, "rl-zoo3 YAML (the network and its kwargs); default agents/hyperparams/<algo>.yml")
+        None, "rl-zoo3 YAML (the network and its kwargs); default agents/hyperparams/<algo>.yml"
+    )
     output_dir: str | Path | None = arg(None, "where everything goes; default runs/bc_<algo>")
     seed: int = arg(0, "seed of the network and of the imitation scenarios")
     episodes: int = arg(1000, "episodes per DAgger round")
@@ -63,8 +64,13 @@ class ImitateArgs:
         self.algo = str(self.algo).lower()
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
-        for name, low in (("episodes", 1), ("dagger_rounds", 0), ("epochs", 1),
-                          ("eval_episodes", 1), ("seed", 0)):
+        for name, low in (
+            ("episodes", 1),
+            ("dagger_rounds", 0),
+            ("epochs", 1),
+            ("eval_episodes", 1),
+            ("seed", 0),
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -77,7 +83,7 @@ class ImitateArgs:
 
 
 class _DaggerRecorder:
-    """A harness policy that records (observation, guidance action) and flies the guidance or a student."""
+    """A harness policy: records (observation, guidance action), flies the guidance or a student."""
 
     def __init__(self, student: Any | None) -> None:
         from baselines.guidance import GuidancePolicy
@@ -91,7 +97,9 @@ class _DaggerRecorder:
         obs = np.asarray(observation, dtype=np.float32)
         if self.student is not None and state is not None:
             state = np.array(state, copy=True)
-            state[:, 0] = np.maximum(state[:, 0], obs[:, 3] > 0)  # the teacher knows the engine is lit
+            state[:, 0] = np.maximum(
+                state[:, 0], obs[:, 3] > 0
+            )  # the teacher knows the engine is lit
         teacher, state = self.teacher.predict(obs, state=state, episode_start=episode_start)
         flying = obs[:, 0] > 0  # finished episodes sit at altitude 0
         self.obs.append(obs[flying])
@@ -102,8 +110,10 @@ class _DaggerRecorder:
         return actions, state
 
 
-def collect(student: Any | None, n: int, seed: int, dispersion_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """Observations and guidance actions along ``n`` episodes flown by ``student`` (None: the guidance)."""
+def collect(
+    student: Any | None, n: int, seed: int, dispersion_scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Observations and guidance actions along ``n`` episodes flown by ``student`` (or guidance)."""
     from softland_env.harness import evaluate, make_scenarios
 
     rec = _DaggerRecorder(student)
@@ -116,17 +126,30 @@ def deterministic_action(model: Any, obs: torch.Tensor) -> torch.Tensor:
     SAC/TD3: the squashed actor output)."""
     policy = model.policy
     if hasattr(policy, "actor"):
-        return policy.actor(obs, deterministic=True) if hasattr(policy.actor, "action_dist") \
+        return (
+            policy.actor(obs, deterministic=True)
+            if hasattr(policy.actor, "action_dist")
             else policy.actor(obs)
+        )
     mean = policy.get_distribution(obs).distribution.mean
     return torch.clamp(mean, -1.0, 1.0)  # clip as the env does: below -1 is as good as -1
 
 
-def fit(model: Any, obs: np.ndarray, act: np.ndarray, epochs: int, lr: float = 1e-3,
-        batch_size: int = 1024, seed: int = 0) -> float:
-    """Fit the deterministic action to ``act`` by mean squared error; returns the last epoch's loss."""
-    params = list(model.policy.actor.parameters()) if hasattr(model.policy, "actor") else \
-        list(model.policy.parameters())
+def fit(
+    model: Any,
+    obs: np.ndarray,
+    act: np.ndarray,
+    epochs: int,
+    lr: float = 1e-3,
+    batch_size: int = 1024,
+    seed: int = 0,
+) -> float:
+    """Fit the deterministic action to ``act`` by mean squared error; returns the last loss."""
+    params = (
+        list(model.policy.actor.parameters())
+        if hasattr(model.policy, "actor")
+        else list(model.policy.parameters())
+    )
     opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(act, dtype=torch.float32).reshape(-1, 1)
@@ -159,7 +182,12 @@ def imitate(args: ImitateArgs) -> Path:
     from softland_env.params import EnvParams
 
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
-    algo, seed, episodes, dispersion_scale = args.algo, args.seed, args.episodes, args.dispersion_scale
+    algo, seed, episodes, dispersion_scale = (
+        args.algo,
+        args.seed,
+        args.episodes,
+        args.dispersion_scale,
+    )
     dagger_rounds, epochs = args.dagger_rounds, args.epochs
     torch.manual_seed(seed)
     output_dir = args.run_dir
@@ -177,30 +205,56 @@ def imitate(args: ImitateArgs) -> Path:
     for rnd in range(dagger_rounds + 1):
         loss = fit(model, obs, act, epochs, lr=1e-3 * 0.75**rnd, seed=seed + rnd)
         s = evaluate(eval_policy(model, ACTION_TRANSFORM), val, fuel_bound=bound).summary
-        rec = {"round": rnd, "samples": int(obs.shape[0]), "loss": loss, "p_soft_2": s["p_soft_2"],
-               "p_soft_6": s["p_soft_6"], "mean": s["mean"], "fuel_mean": s["fuel_mean"],
-               "fuel_bound_ratio": s["fuel_bound_ratio"], "seconds": time.perf_counter() - t0}
+        rec = {
+            "round": rnd,
+            "samples": int(obs.shape[0]),
+            "loss": loss,
+            "p_soft_2": s["p_soft_2"],
+            "p_soft_6": s["p_soft_6"],
+            "mean": s["mean"],
+            "fuel_mean": s["fuel_mean"],
+            "fuel_bound_ratio": s["fuel_bound_ratio"],
+            "seconds": time.perf_counter() - t0,
+        }
         log.append(rec)
         print(json.dumps(rec), flush=True)
         if best is None or rank_key(s) < best:  # ascending: best first
             best = rank_key(s)
             save_model(model, output_dir / "best_model.zip", ACTION_TRANSFORM)
-            (output_dir / "best.json").write_text(json.dumps({**rec, "timesteps": None,
-                                                              "rank": list(best)}, indent=2))
+            (output_dir / "best.json").write_text(
+                json.dumps({**rec, "timesteps": None, "rank": list(best)}, indent=2)
+            )
         if rnd < dagger_rounds:  # the guidance labels the student's own states
-            o, a = collect(eval_policy(model, ACTION_TRANSFORM), episodes,
-                           BC_SEED + 1000 * (rnd + 1) + seed, dispersion_scale)
+            o, a = collect(
+                eval_policy(model, ACTION_TRANSFORM),
+                episodes,
+                BC_SEED + 1000 * (rnd + 1) + seed,
+                dispersion_scale,
+            )
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
     wall = time.perf_counter() - t0
     save_model(model, output_dir / "final_model.zip", ACTION_TRANSFORM)
     (output_dir / "config.yml").write_text(yaml.safe_dump({ENV_ID: hp}))
     (output_dir / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in log))
-    (output_dir / "run.json").write_text(json.dumps({
-        "algo": algo, "method": "dagger-from-guidance", "seed": seed, "n_envs": 1,
-        "total_timesteps": int(obs.shape[0]), "episodes_per_round": episodes,
-        "dagger_rounds": dagger_rounds, "epochs": epochs, "dispersion_scale": dispersion_scale,
-        "wall_time_s": wall, "argv": sys.argv, "torch_threads": torch.get_num_threads(),
-    }, indent=2))
+    (output_dir / "run.json").write_text(
+        json.dumps(
+            {
+                "algo": algo,
+                "method": "dagger-from-guidance",
+                "seed": seed,
+                "n_envs": 1,
+                "total_timesteps": int(obs.shape[0]),
+                "episodes_per_round": episodes,
+                "dagger_rounds": dagger_rounds,
+                "epochs": epochs,
+                "dispersion_scale": dispersion_scale,
+                "wall_time_s": wall,
+                "argv": sys.argv,
+                "torch_threads": torch.get_num_threads(),
+            },
+            indent=2,
+        )
+    )
     return output_dir / "best_model.zip"
 
 

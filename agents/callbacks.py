@@ -1,4 +1,5 @@
-"""Training callbacks usable from rl-zoo3 hyperparameter files (``callback:`` key) and agents.train."""
+"""Training callbacks usable from rl-zoo3 hyperparameter files (``callback:`` key) and
+agents.train."""
 
 from __future__ import annotations
 

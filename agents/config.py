@@ -1,4 +1,5 @@
-"""Hyperparameter files (rl-zoo3's YAML format) read as data, for :mod:`agents.train` and :mod:`agents.bc`.
+"""Hyperparameter files (rl-zoo3's YAML format) read as data, for :mod:`agents.train` and
+:mod:`agents.bc`.
 
 A file holds one entry under the top key ``SoftLanding-v0``. It is parsed with ``yaml.safe_load``
 and nothing in it is evaluated as Python:
@@ -36,13 +37,21 @@ OFF_POLICY = ("sac", "td3")
 #: Hyperparameters that may be a schedule (rl-zoo3's list).
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 #: Keys rl-zoo3 knows that agents.train does not implement.
-UNSUPPORTED_KEYS = ("frame_stack", "vec_env_wrapper", "replay_buffer_class", "replay_buffer_kwargs",
-                    "monitor_kwargs")
+UNSUPPORTED_KEYS = (
+    "frame_stack",
+    "vec_env_wrapper",
+    "replay_buffer_class",
+    "replay_buffer_kwargs",
+    "monitor_kwargs",
+)
 _LIN = re.compile(r"lin_(?P<value>[-+0-9.eE]+)")
 
 
-def load_hyperparams(algo: str, config: str | Path | Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The ``SoftLanding-v0`` entry of an rl-zoo3 hyperparameter file (default ``hyperparams/<algo>.yml``).
+def load_hyperparams(
+    algo: str, config: str | Path | Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The ``SoftLanding-v0`` entry of an rl-zoo3 hyperparameter file (default
+    ``hyperparams/<algo>.yml``).
 
     ``config`` may be a path to such a file or an already-parsed mapping (either the entry itself or
     a file's content with the ``SoftLanding-v0`` top key).
@@ -93,7 +102,8 @@ def _mapping(key: str, value: Any) -> dict[str, Any]:
     if isinstance(value, str):
         raise ValueError(
             f"{key} must be a YAML mapping (e.g. {key}: {{net_arch: [64, 64]}}), got the string "
-            f"{value!r}: configuration strings are not evaluated as Python")
+            f"{value!r}: configuration strings are not evaluated as Python"
+        )
     if not isinstance(value, Mapping):
         raise ValueError(f"{key} must be a YAML mapping, got {type(value).__name__} {value!r}")
     if not all(isinstance(k, str) for k in value):
@@ -107,8 +117,10 @@ def check_env_kwargs(env_kwargs: Any) -> dict[str, Any]:
     known = EnvParams.field_names()
     unknown = sorted(set(env_kwargs) - set(known))
     if unknown:
-        raise ValueError(f"env_kwargs: unknown setting(s) {unknown}; the env's settings are the "
-                         f"fields of softland_env.params.EnvParams: {list(known)}")
+        raise ValueError(
+            f"env_kwargs: unknown setting(s) {unknown}; the env's settings are the "
+            f"fields of softland_env.params.EnvParams: {list(known)}"
+        )
     EnvParams(**env_kwargs)  # each value checked once, by the settings object
     return env_kwargs
 
@@ -125,7 +137,8 @@ def import_dotted(name: Any, what: str) -> Any:
 
 
 def make_callbacks(spec: Any) -> list[Any]:
-    """Callbacks from rl-zoo3's ``callback`` entry: a dotted class name, or a list of names / {name: kwargs}."""
+    """Callbacks from rl-zoo3's ``callback`` entry: a dotted class name, or a list of names or
+    ``{name: kwargs}``."""
     if not spec:
         return []
     items = spec if isinstance(spec, list) else [spec]
@@ -133,11 +146,15 @@ def make_callbacks(spec: Any) -> list[Any]:
     for item in items:
         if isinstance(item, Mapping):
             if len(item) != 1:
-                raise ValueError(f"callback: one {{name: kwargs}} per list item, got {dict(item)!r}")
+                raise ValueError(
+                    f"callback: one {{name: kwargs}} per list item, got {dict(item)!r}"
+                )
             name, kwargs = next(iter(item.items()))
         else:
             name, kwargs = item, None
-        out.append(import_dotted(name, "callback")(**_mapping(f"callback {name} kwargs", kwargs or {})))
+        out.append(
+            import_dotted(name, "callback")(**_mapping(f"callback {name} kwargs", kwargs or {}))
+        )
     return out
 
 

@@ -71,8 +71,13 @@ def build_parser(cls: type, **parser_kwargs: Any) -> argparse.ArgumentParser:
             continue
         kind = _cli_type(hints[f.name], f.name)
         required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        default = (None if required else
-                   f.default if f.default is not dataclasses.MISSING else f.default_factory())
+        default = (
+            None
+            if required
+            else f.default
+            if f.default is not dataclasses.MISSING
+            else f.default_factory()
+        )
         kwargs: dict[str, Any] = {"dest": f.name, "help": f.metadata.get("help", "")}
         if required:
             kwargs["required"] = True

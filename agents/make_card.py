@@ -1,8 +1,9 @@
-"""Ship a trained model as a pretrained agent: copy it, score it on the TEST set, write its model card.
+"""Ship a trained model as a pretrained agent: copy it, score it on the TEST set, write its card.
 
 ::
 
-    python -m agents.make_card --algo ppo --run runs/ppo --command "python -m agents.train --algo ppo"
+    python -m agents.make_card --algo ppo --run runs/ppo \
+        --command "python -m agents.train --algo ppo"
 
 Writes ``agents/pretrained/<algo>.zip`` (the run's ``best_model.zip``, chosen on the validation
 set), ``<algo>.json`` (machine-readable: training record and test-set figures) and ``<algo>.md``.
@@ -31,8 +32,20 @@ from agents.policy import (
 
 TEST_EPISODES = 1000
 DISPERSION_SCALES = (1.0, 2.0)
-CARD_KEYS = ("p_soft_2", "p_soft_6", "mean", "std", "fuel_mean", "fuel_bound_ratio", "p99", "max",
-             "landed", "episodes", "p_soft_2_ci95", "p_soft_6_ci95")
+CARD_KEYS = (
+    "p_soft_2",
+    "p_soft_6",
+    "mean",
+    "std",
+    "fuel_mean",
+    "fuel_bound_ratio",
+    "p99",
+    "max",
+    "landed",
+    "episodes",
+    "p_soft_2_ci95",
+    "p_soft_6_ci95",
+)
 
 
 def test_figures(policy: Any, n: int = TEST_EPISODES) -> dict[str, dict[str, Any]]:
@@ -54,8 +67,9 @@ def test_figures(policy: Any, n: int = TEST_EPISODES) -> dict[str, dict[str, Any
     return out
 
 
-def write_card(algo: str, run_dir: Path, command: str, model: str = "best_model.zip",
-               notes: str = "") -> dict[str, Any]:
+def write_card(
+    algo: str, run_dir: Path, command: str, model: str = "best_model.zip", notes: str = ""
+) -> dict[str, Any]:
     """Copy ``run_dir/model`` to ``agents/pretrained/<algo>.zip`` and write its card (json + md)."""
     run_dir = Path(run_dir)
     src = run_dir / model
@@ -66,7 +80,9 @@ def write_card(algo: str, run_dir: Path, command: str, model: str = "best_model.
     if stats is not None:
         shutil.copyfile(stats, PRETRAINED_DIR / f"{algo}_vecnormalize.pkl")
     run = json.loads((run_dir / "run.json").read_text())
-    best = json.loads((run_dir / "best.json").read_text()) if (run_dir / "best.json").is_file() else {}
+    best = (
+        json.loads((run_dir / "best.json").read_text()) if (run_dir / "best.json").is_file() else {}
+    )
     config = yaml.safe_load((run_dir / "config.yml").read_text())
     figures = test_figures(load(dst, algo=algo))
     import stable_baselines3
@@ -82,16 +98,17 @@ def write_card(algo: str, run_dir: Path, command: str, model: str = "best_model.
         "total_timesteps": run["total_timesteps"],
         "selected_model": model,
         "selected_at_timesteps": best.get("timesteps"),
-        "validation_at_selection": {k: best.get(k) for k in
-                                    ("p_soft_2", "p_soft_6", "mean", "fuel_mean", "fuel_bound_ratio")},
+        "validation_at_selection": {
+            k: best.get(k)
+            for k in ("p_soft_2", "p_soft_6", "mean", "fuel_mean", "fuel_bound_ratio")
+        },
         "wall_time_s": round(run["wall_time_s"], 1),
-        "machine": f"{platform.machine()}, 2 CPU cores, torch threads 1 (torch {torch.__version__}, "
-                   f"SB3 {stable_baselines3.__version__})",
+        "machine": f"{platform.machine()}, 2 CPU cores, torch threads 1 "
+        f"(torch {torch.__version__}, SB3 {stable_baselines3.__version__})",
         "hyperparameters": config,
         # what agents.load replays at inference (recorded in the zip's data; agents.policy)
         "action_transform": saved_action_transform(dst),
-        "test_set": {"split": "test", "episodes": TEST_EPISODES,
-                     "by_dispersion_scale": figures},
+        "test_set": {"split": "test", "episodes": TEST_EPISODES, "by_dispersion_scale": figures},
         "notes": notes,
     }
     (PRETRAINED_DIR / f"{algo}.json").write_text(json.dumps(card, indent=2) + "\n")
@@ -104,28 +121,30 @@ def markdown(card: dict[str, Any]) -> str:
     rows = []
     for scale, f in card["test_set"]["by_dispersion_scale"].items():
         lo, hi = f["p_soft_2_ci95"]
-        rows.append(f"| {scale} | {100 * f['p_soft_2']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | "
-                    f"{100 * f['p_soft_6']:.1f} % | {f['mean']:.3f} | {f['p99']:.2f} | "
-                    f"{f['fuel_mean']:.1f} | {f['fuel_bound_ratio']:.4f} |")
+        rows.append(
+            f"| {scale} | {100 * f['p_soft_2']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | "
+            f"{100 * f['p_soft_6']:.1f} % | {f['mean']:.3f} | {f['p99']:.2f} | "
+            f"{f['fuel_mean']:.1f} | {f['fuel_bound_ratio']:.4f} |"
+        )
     hp = yaml.safe_dump(card["hyperparameters"], sort_keys=False).rstrip()
     v = card["validation_at_selection"]
-    return f"""# Pretrained {card['algo'].upper()} agent for SoftLanding-v0
+    return f"""# Pretrained {card["algo"].upper()} agent for SoftLanding-v0
 
-File: `agents/pretrained/{card['file']}` (load with `agents.load("{card['name']}")`; action
-transform at inference: `{card['action_transform']}`).
-Machine-readable card: `agents/pretrained/{card['name']}.json`.
+File: `agents/pretrained/{card["file"]}` (load with `agents.load("{card["name"]}")`; action
+transform at inference: `{card["action_transform"]}`).
+Machine-readable card: `agents/pretrained/{card["name"]}.json`.
 
 ## Training
 
 ```
-{card['command']}
+{card["command"]}
 ```
 
-- seed {card['seed']}, {card['n_envs']} envs, {card['total_timesteps']:,} env steps;
-  wall time {card['wall_time_s']:.0f} s ({card['wall_time_s'] / 60:.1f} min) on {card['machine']}.
-- Shipped model: `{card['selected_model']}` of the run, chosen on 200 VALIDATION scenarios
-  (rank: P(Vk <= 2 m/s), then fuel / bound) at {card['selected_at_timesteps']} steps:
-  validation p_soft_2 {v['p_soft_2']}, mean Vk {v['mean']}, fuel ratio {v['fuel_bound_ratio']}.
+- seed {card["seed"]}, {card["n_envs"]} envs, {card["total_timesteps"]:,} env steps;
+  wall time {card["wall_time_s"]:.0f} s ({card["wall_time_s"] / 60:.1f} min) on {card["machine"]}.
+- Shipped model: `{card["selected_model"]}` of the run, chosen on 200 VALIDATION scenarios
+  (rank: P(Vk <= 2 m/s), then fuel / bound) at {card["selected_at_timesteps"]} steps:
+  validation p_soft_2 {v["p_soft_2"]}, mean Vk {v["mean"]}, fuel ratio {v["fuel_bound_ratio"]}.
 
 Hyperparameters (rl-zoo3 format):
 
@@ -141,8 +160,8 @@ Hyperparameters (rl-zoo3 format):
 
 Targets of the issue: P(Vk <= 2) >= 99.9 % at scale 1 and >= 99 % at scale 2, fuel / bound <= 1.03.
 
-{card['notes']}
-"""
+{card["notes"]}
+"""  # noqa: E501 - the markdown table of the card is one line a row
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -36,8 +36,16 @@ SUPPORTED_ALGOS = ("ppo", "sac", "td3")
 TRANSFORM_KEY = "action_transform"
 
 __all__ = [
-    "PRETRAINED_DIR", "SUPPORTED_ALGOS", "InferencePolicy", "algo_class", "available",
-    "detect_algo", "load", "model_card", "record_action_transform", "saved_action_transform",
+    "PRETRAINED_DIR",
+    "SUPPORTED_ALGOS",
+    "InferencePolicy",
+    "algo_class",
+    "available",
+    "detect_algo",
+    "load",
+    "model_card",
+    "record_action_transform",
+    "saved_action_transform",
     "vecnormalize_path",
 ]
 
@@ -74,16 +82,19 @@ def _read_data(path: str | os.PathLike) -> dict[str, Any]:
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
             if "data" not in names or "policy.pth" not in names:
-                raise ValueError(f"{str(path)!r} is not a complete Stable-Baselines3 model "
-                                 "(no 'data' / 'policy.pth' member: truncated or corrupt, "
-                                 "or another kind of zip)")
+                raise ValueError(
+                    f"{str(path)!r} is not a complete Stable-Baselines3 model "
+                    "(no 'data' / 'policy.pth' member: truncated or corrupt, "
+                    "or another kind of zip)"
+                )
             bad = archive.testzip()  # CRC of every member: catches truncated or corrupted files
             if bad is not None:
                 raise ValueError(f"model file {str(path)!r} is corrupt (member {bad!r})")
             data = json.loads(archive.read("data"))
     except (zipfile.BadZipFile, EOFError, OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"model file {str(path)!r} is not a readable SB3 zip "
-                         f"(truncated or corrupt?): {exc}") from None
+        raise ValueError(
+            f"model file {str(path)!r} is not a readable SB3 zip (truncated or corrupt?): {exc}"
+        ) from None
     if not isinstance(data, dict):
         raise ValueError(f"model file {str(path)!r}: its 'data' record is not a JSON object")
     return data
@@ -97,8 +108,10 @@ def _algo_of(path: Path, data: dict[str, Any]) -> str:
         return "td3"
     if module.startswith("stable_baselines3.common.policies") and "clip_range" in data:
         return "ppo"  # ActorCriticPolicy is shared with A2C; only PPO saves clip_range
-    raise ValueError(f"model file {str(path)!r} holds an unsupported model (policy {module!r}); "
-                     f"supported: {list(SUPPORTED_ALGOS)}")
+    raise ValueError(
+        f"model file {str(path)!r} holds an unsupported model (policy {module!r}); "
+        f"supported: {list(SUPPORTED_ALGOS)}"
+    )
 
 
 def detect_algo(path: str | os.PathLike) -> str:
@@ -148,8 +161,11 @@ def record_action_transform(path: str | os.PathLike, action_transform: str | Non
     try:
         with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w") as dst:
             for info in src.infolist():
-                payload = (json.dumps(data, indent=4).encode() if info.filename == "data"
-                           else src.read(info))
+                payload = (
+                    json.dumps(data, indent=4).encode()
+                    if info.filename == "data"
+                    else src.read(info)
+                )
                 dst.writestr(info, payload)
         os.chmod(tmp, os.stat(path).st_mode & 0o777)
         os.replace(tmp, path)
@@ -163,8 +179,13 @@ def _constant_zero(_progress_remaining: float) -> float:
 
 
 #: Objects of a saved model that only training uses, substituted when they cannot be unpickled.
-_TRAINING_ONLY = {"learning_rate": 0.0, "lr_schedule": _constant_zero, "clip_range": _constant_zero,
-                  "clip_range_vf": None, "exploration_schedule": _constant_zero}
+_TRAINING_ONLY = {
+    "learning_rate": 0.0,
+    "lr_schedule": _constant_zero,
+    "clip_range": _constant_zero,
+    "clip_range_vf": None,
+    "exploration_schedule": _constant_zero,
+}
 
 
 def vecnormalize_path(model_path: str | os.PathLike) -> Path | None:
@@ -192,25 +213,40 @@ class InferencePolicy:
     ``action_transform``, never an attribute of the SB3 model.
     """
 
-    def __init__(self, model: Any, obs_mean: np.ndarray | None = None,
-                 obs_var: np.ndarray | None = None, clip_obs: float = 10.0, epsilon: float = 1e-8,
-                 action_transform: str | None = None, vecnormalize: Any = None) -> None:
+    def __init__(
+        self,
+        model: Any,
+        obs_mean: np.ndarray | None = None,
+        obs_var: np.ndarray | None = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+        action_transform: str | None = None,
+        vecnormalize: Any = None,
+    ) -> None:
         self.model = model
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
-        self.obs_std = None if obs_var is None else np.sqrt(np.asarray(obs_var, np.float64) + epsilon)
+        self.obs_std = (
+            None if obs_var is None else np.sqrt(np.asarray(obs_var, np.float64) + epsilon)
+        )
         self.clip_obs = float(clip_obs)
         self.action_transform = _check_transform(action_transform)
         self.vecnormalize = vecnormalize  # kept for save(); only its statistics are used here
 
     @classmethod
-    def from_model(cls, model: Any, venv: Any = None,
-                   action_transform: str | None = None) -> InferencePolicy:
+    def from_model(
+        cls, model: Any, venv: Any = None, action_transform: str | None = None
+    ) -> InferencePolicy:
         """From a model, (optionally) its VecNormalize (only the statistics are used) and the
         action transform it was trained under."""
         kwargs: dict[str, Any] = {"action_transform": action_transform}
         if venv is not None and getattr(venv, "norm_obs", False):
-            kwargs.update(obs_mean=venv.obs_rms.mean, obs_var=venv.obs_rms.var,
-                          clip_obs=venv.clip_obs, epsilon=venv.epsilon, vecnormalize=venv)
+            kwargs.update(
+                obs_mean=venv.obs_rms.mean,
+                obs_var=venv.obs_rms.var,
+                clip_obs=venv.clip_obs,
+                epsilon=venv.epsilon,
+                vecnormalize=venv,
+            )
         return cls(model, **kwargs)
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
@@ -220,9 +256,12 @@ class InferencePolicy:
         return np.clip(obs, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        actions, state = self.model.predict(self.normalize(observation), state=state,
-                                            episode_start=episode_start,
-                                            deterministic=deterministic)
+        actions, state = self.model.predict(
+            self.normalize(observation),
+            state=state,
+            episode_start=episode_start,
+            deterministic=deterministic,
+        )
         if self.action_transform is not None:
             actions = _transforms()[self.action_transform](observation, actions)
         return actions, state
@@ -238,8 +277,12 @@ class InferencePolicy:
         return path
 
 
-def load(name_or_path: str | os.PathLike, algo: str | None = None, device: str = "cpu",
-         action_transform: str | None = None) -> InferencePolicy:
+def load(
+    name_or_path: str | os.PathLike,
+    algo: str | None = None,
+    device: str = "cpu",
+    action_transform: str | None = None,
+) -> InferencePolicy:
     """A policy with SB3's ``predict`` on raw observations (an :class:`InferencePolicy`).
 
     Parameters
@@ -269,8 +312,10 @@ def load(name_or_path: str | os.PathLike, algo: str | None = None, device: str =
     looks_like_path = text.endswith(".zip") or os.sep in text or "/" in text
     if not looks_like_path:
         if text not in available():
-            raise ValueError(f"unknown agent {text!r}: shipped agents are {available()}, "
-                             "or pass a path to a .zip")
+            raise ValueError(
+                f"unknown agent {text!r}: shipped agents are {available()}, "
+                "or pass a path to a .zip"
+            )
         path = PRETRAINED_DIR / f"{text}.zip"
         if algo is None:
             algo = text if text in SUPPORTED_ALGOS else None
@@ -279,8 +324,9 @@ def load(name_or_path: str | os.PathLike, algo: str | None = None, device: str =
     data = _read_data(path)
     found = _algo_of(path, data)
     if algo is not None and found != algo.lower():
-        raise ValueError(f"model file {str(path)!r} holds a {found.upper()} model, "
-                         f"not {algo.upper()}")
+        raise ValueError(
+            f"model file {str(path)!r} holds a {found.upper()} model, not {algo.upper()}"
+        )
     if action_transform is None:
         action_transform = _check_transform(data.get(TRANSFORM_KEY))
     try:

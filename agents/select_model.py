@@ -25,15 +25,19 @@ def main(argv: list[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)
-    sets = {s: make_scenarios(args.episodes, split="validation", dispersion_scale=s)
-            for s in args.scales}
+    sets = {
+        s: make_scenarios(args.episodes, split="validation", dispersion_scale=s)
+        for s in args.scales
+    }
     bounds = {s: fuel_bound(EnvParams(), sc)[0] for s, sc in sets.items()}
     for path in args.models:
         cells = []
         for s in args.scales:
             r = evaluate(load(path), sets[s], fuel_bound=bounds[s]).summary
-            cells.append(f"x{s:g}: P(Vk<=2)={r['p_soft_2']:.3f} mean={r['mean']:.2f} "
-                         f"fuel/bound={r['fuel_bound_ratio']:.4f}")
+            cells.append(
+                f"x{s:g}: P(Vk<=2)={r['p_soft_2']:.3f} mean={r['mean']:.2f} "
+                f"fuel/bound={r['fuel_bound_ratio']:.4f}"
+            )
         print(path, " | ".join(cells), flush=True)
 
 

@@ -1,13 +1,13 @@
-"""Train a Stable-Baselines3 agent on SoftLanding-v0 (PPO, SAC or TD3), CleanRL-style: one file, top to bottom.
+"""Train an SB3 agent on SoftLanding-v0 (PPO, SAC or TD3), CleanRL-style: one file, top to bottom.
 
 ::
 
-    python -m agents.train --algo ppo                      # hyperparameters: agents/hyperparams/ppo.yml
+    python -m agents.train --algo ppo           # hyperparameters: agents/hyperparams/ppo.yml
     python -m agents.train --algo sac --total-timesteps 200000 --seed 1 --output-dir runs/sac1
-    python -m agents.train --algo ppo --resume             # continue runs/ppo from its last checkpoint
-    softland train --algo ppo ...                          # the same, through the project CLI
+    python -m agents.train --algo ppo --resume  # continue runs/ppo from its last checkpoint
+    softland train --algo ppo ...               # the same, through the project CLI
 
-    from agents.train import TrainArgs, train              # the same, from Python
+    from agents.train import TrainArgs, train   # the same, from Python
     train(TrainArgs(algo="ppo", total_timesteps=100_000))
 
 The arguments are one dataclass, :class:`TrainArgs`; the command line is generated from its fields
@@ -62,8 +62,14 @@ NATIVE_VEC_ENV = True
 #: Settings of the training env carried over to the validation evaluation. Scored at the study's
 #: stage and dispersion, whatever the training env's (that is what the leaderboard asks): only the
 #: episode rules and reward weights are carried over.
-EVAL_CARRIED_SETTINGS = ("fuel_penalty", "soft_landing_bonus", "bonus_speed_scale",
-                         "impact_penalty", "max_time", "max_ignitions")
+EVAL_CARRIED_SETTINGS = (
+    "fuel_penalty",
+    "soft_landing_bonus",
+    "bonus_speed_scale",
+    "impact_penalty",
+    "max_time",
+    "max_ignitions",
+)
 assert set(EVAL_CARRIED_SETTINGS) <= set(EnvParams.field_names()), "EnvParams renamed a setting"
 
 
@@ -76,14 +82,19 @@ class TrainArgs:
 
     algo: str = arg("ppo", "algorithm", choices=ALGOS)
     config: str | Path | Mapping[str, Any] | None = arg(
-        None, "rl-zoo3 YAML file, or (Python) a mapping; default agents/hyperparams/<algo>.yml")
+        None, "rl-zoo3 YAML file, or (Python) a mapping; default agents/hyperparams/<algo>.yml"
+    )
     total_timesteps: int | None = arg(
-        None, "env steps, all envs together; default the file's n_timesteps")
+        None, "env steps, all envs together; default the file's n_timesteps"
+    )
     seed: int = arg(0, "seed of the model and of the training envs")
     n_envs: int | None = arg(None, "parallel training envs; default the file's n_envs")
     output_dir: str | Path | None = arg(None, "where everything goes; default runs/<algo>")
-    resume: bool = arg(False, "continue from the newest checkpoint in output_dir/checkpoints up "
-                              "to the same total (replay buffer and VecNormalize restored too)")
+    resume: bool = arg(
+        False,
+        "continue from the newest checkpoint in output_dir/checkpoints up "
+        "to the same total (replay buffer and VecNormalize restored too)",
+    )
     eval_freq: int = arg(25_000, "env steps between evaluations on the validation set (0: none)")
     eval_episodes: int = arg(EVAL_EPISODES, "validation scenarios per evaluation")
     checkpoint_freq: int = arg(50_000, "env steps between checkpoints (0: none)")
@@ -94,8 +105,14 @@ class TrainArgs:
         self.algo = str(self.algo).lower()
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
-        for name, low in (("total_timesteps", 1), ("n_envs", 1), ("eval_freq", 0),
-                          ("eval_episodes", 1), ("checkpoint_freq", 0), ("seed", 0)):
+        for name, low in (
+            ("total_timesteps", 1),
+            ("n_envs", 1),
+            ("eval_freq", 0),
+            ("eval_episodes", 1),
+            ("checkpoint_freq", 0),
+            ("seed", 0),
+        ):
             value = getattr(self, name)
             if value is None and name in ("total_timesteps", "n_envs"):
                 continue
@@ -108,15 +125,20 @@ class TrainArgs:
 
 
 def parse_args(argv: Sequence[str] | None = None) -> TrainArgs:
-    """The command line (``python -m agents.train ...``, ``softland train ...``) as :class:`TrainArgs`."""
+    """The command line (``python -m agents.train ...``, ``softland train ...``) as
+    :class:`TrainArgs`."""
     return parse(TrainArgs, argv, prog="softland train", description=__doc__.splitlines()[0])
 
 
-# -- 2. environments --------------------------------------------------------------------------------
+# -- 2. environments -------------------------------------------------------------------------------
 
 
-def make_train_env(n_envs: int, seed: int, env_kwargs: Mapping[str, Any] | None = None,
-                   env_wrapper: str | None = None):
+def make_train_env(
+    n_envs: int,
+    seed: int,
+    env_kwargs: Mapping[str, Any] | None = None,
+    env_wrapper: str | None = None,
+):
     """The training VecEnv: the native batched SB3 VecEnv when it is there, else DummyVecEnv.
 
     Both report ``info["episode"]``, ``terminal_observation`` and ``is_success`` the SB3 way.
@@ -129,16 +151,24 @@ def make_train_env(n_envs: int, seed: int, env_kwargs: Mapping[str, Any] | None 
         from softland_env.sb3_vec import SoftLandingVecEnv  # native: one compiled call per step
     except ImportError:
         SoftLandingVecEnv = None
-    if SoftLandingVecEnv is not None and NATIVE_VEC_ENV and (
-        env_wrapper is None or env_wrapper in VEC_FORMS
+    if (
+        SoftLandingVecEnv is not None
+        and NATIVE_VEC_ENV
+        and (env_wrapper is None or env_wrapper in VEC_FORMS)
     ):
         venv = SoftLandingVecEnv(n_envs, seed=seed, **env_kwargs)
         return VEC_FORMS[env_wrapper](venv) if env_wrapper is not None else venv
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    return make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs,
-                        vec_env_cls=DummyVecEnv, wrapper_class=wrapper_class)
+    return make_vec_env(
+        ENV_ID,
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        vec_env_cls=DummyVecEnv,
+        wrapper_class=wrapper_class,
+    )
 
 
 def wrap_normalize(env, normalize: bool, normalize_kwargs: Mapping[str, Any], gamma: float):
@@ -152,11 +182,11 @@ def wrap_normalize(env, normalize: bool, normalize_kwargs: Mapping[str, Any], ga
     return VecNormalize(env, **kwargs)
 
 
-# -- 3. saving: every zip records its action transform ----------------------------------------------
+# -- 3. saving: every zip records its action transform ---------------------------------------------
 
 
 def save_model(model: Any, path: Path, action_transform: str | None) -> None:
-    """``model.save(path)`` plus the action transform recorded in the zip (see :mod:`agents.policy`)."""
+    """``model.save(path)`` plus the action transform recorded in the zip (:mod:`agents.policy`)."""
     model.save(path)
     record_action_transform(path, action_transform)
 
@@ -205,7 +235,7 @@ def _complete_zip(path: Path) -> bool:
         return False
 
 
-# -- 4. periodic evaluation on the harness's validation set -----------------------------------------
+# -- 4. periodic evaluation on the harness's validation set ----------------------------------------
 
 
 def harness_eval_callback(
@@ -216,7 +246,8 @@ def harness_eval_callback(
     action_transform: str | None = None,
     verbose: int = 1,
 ):
-    """An SB3 callback scoring the model on ``n_episodes`` VALIDATION scenarios every ``eval_freq`` steps.
+    """An SB3 callback scoring the model on ``n_episodes`` VALIDATION scenarios every ``eval_freq``
+    steps.
 
     Keeps ``best_model.zip``: the first evaluation with the lowest
     :func:`softland_env.scoring.rank_key` of its summary (ascending = best first), and appends
@@ -228,8 +259,9 @@ def harness_eval_callback(
     from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, make_scenarios
 
-    eval_env_kwargs = {k: v for k, v in dict(env_kwargs or {}).items()
-                       if k in EVAL_CARRIED_SETTINGS}
+    eval_env_kwargs = {
+        k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
+    }
     scenarios = make_scenarios(n_episodes, split="validation")
     bound, _ = fuel_bound(EnvParams(), scenarios)
 
@@ -257,16 +289,34 @@ def harness_eval_callback(
 
         def run_eval(self) -> None:
             t0 = time.perf_counter()
-            res = evaluate(eval_policy(self.model, action_transform), scenarios, fuel_bound=bound,
-                           env_kwargs=eval_env_kwargs)
+            res = evaluate(
+                eval_policy(self.model, action_transform),
+                scenarios,
+                fuel_bound=bound,
+                env_kwargs=eval_env_kwargs,
+            )
             s = res.summary
-            for key in ("p_soft_2", "p_soft_6", "mean", "fuel_mean", "fuel_bound_ratio", "return_mean"):
+            for key in (
+                "p_soft_2",
+                "p_soft_6",
+                "mean",
+                "fuel_mean",
+                "fuel_bound_ratio",
+                "return_mean",
+            ):
                 self.logger.record(f"eval/{key}", float(s[key]))
             key = rank_key(s)
-            record = {"timesteps": int(self.num_timesteps), "p_soft_2": s["p_soft_2"],
-                      "p_soft_6": s["p_soft_6"], "mean": s["mean"], "fuel_mean": s["fuel_mean"],
-                      "fuel_bound_ratio": s["fuel_bound_ratio"], "return_mean": s["return_mean"],
-                      "landed": s["landed"], "seconds": time.perf_counter() - t0}
+            record = {
+                "timesteps": int(self.num_timesteps),
+                "p_soft_2": s["p_soft_2"],
+                "p_soft_6": s["p_soft_6"],
+                "mean": s["mean"],
+                "fuel_mean": s["fuel_mean"],
+                "fuel_bound_ratio": s["fuel_bound_ratio"],
+                "return_mean": s["return_mean"],
+                "landed": s["landed"],
+                "seconds": time.perf_counter() - t0,
+            }
             with open(output_dir / "evaluations.jsonl", "a") as f:
                 f.write(json.dumps(record) + "\n")
             improved = self.best is None or key < self.best
@@ -276,17 +326,22 @@ def harness_eval_callback(
                 venv = self.model.get_vec_normalize_env()
                 if venv is not None:
                     venv.save(str(output_dir / "best_vecnormalize.pkl"))
-                (output_dir / "best.json").write_text(json.dumps({**record, "rank": list(key)}, indent=2))
+                (output_dir / "best.json").write_text(
+                    json.dumps({**record, "rank": list(key)}, indent=2)
+                )
             if self.verbose:
-                print(f"[eval {self.num_timesteps:>9d}] p_soft_2={s['p_soft_2']:.3f} "
-                      f"p_soft_6={s['p_soft_6']:.3f} mean Vk={s['mean']:.2f} m/s "
-                      f"fuel={s['fuel_mean']:.0f} kg ratio={s['fuel_bound_ratio']:.4f}"
-                      f"{' *best*' if improved else ''}", flush=True)
+                print(
+                    f"[eval {self.num_timesteps:>9d}] p_soft_2={s['p_soft_2']:.3f} "
+                    f"p_soft_6={s['p_soft_6']:.3f} mean Vk={s['mean']:.2f} m/s "
+                    f"fuel={s['fuel_mean']:.0f} kg ratio={s['fuel_bound_ratio']:.4f}"
+                    f"{' *best*' if improved else ''}",
+                    flush=True,
+                )
 
     return _HarnessEval()
 
 
-# -- 5. the run --------------------------------------------------------------------------------------
+# -- 5. the run ------------------------------------------------------------------------------------
 
 
 def train(args: TrainArgs) -> Path:
@@ -299,7 +354,9 @@ def train(args: TrainArgs) -> Path:
     hp = load_hyperparams(algo, args.config)
     settings = split_hyperparams(algo, hp)
     n_envs = int(args.n_envs if args.n_envs is not None else settings["n_envs"])
-    total = int(args.total_timesteps if args.total_timesteps is not None else settings["n_timesteps"])
+    total = int(
+        args.total_timesteps if args.total_timesteps is not None else settings["n_timesteps"]
+    )
     model_kwargs = settings["model_kwargs"]
     checkpoint_dir = output_dir / "checkpoints"
     # the wrapper of the training env; its action transform is replayed at inference
@@ -328,34 +385,58 @@ def train(args: TrainArgs) -> Path:
         print(f"resuming from {path} at {model.num_timesteps} steps", file=sys.stderr)
     else:
         env = wrap_normalize(env, settings["normalize"], settings["normalize_kwargs"], gamma)
-        model = cls(settings["policy"], env, seed=seed, verbose=args.verbose,
-                    tensorboard_log=str(output_dir / "tb"), **model_kwargs)
+        model = cls(
+            settings["policy"],
+            env,
+            seed=seed,
+            verbose=args.verbose,
+            tensorboard_log=str(output_dir / "tb"),
+            **model_kwargs,
+        )
         (output_dir / "evaluations.jsonl").unlink(missing_ok=True)
         (output_dir / "best.json").unlink(missing_ok=True)
-    (output_dir / "config.yml").write_text(yaml.safe_dump({ENV_ID: {**hp, "n_envs": n_envs,
-                                                                    "n_timesteps": total}}))
+    (output_dir / "config.yml").write_text(
+        yaml.safe_dump({ENV_ID: {**hp, "n_envs": n_envs, "n_timesteps": total}})
+    )
 
     # 5.3 callbacks: the file's, checkpoints, validation evaluation
     from stable_baselines3.common.callbacks import CallbackList
 
     callbacks = list(settings["callbacks"])
     if args.checkpoint_freq > 0:
-        callbacks.append(checkpoint_callback(
-            action_transform, save_freq=max(args.checkpoint_freq // n_envs, 1),
-            save_path=str(checkpoint_dir), name_prefix=CHECKPOINT_PREFIX,
-            save_replay_buffer=algo in OFF_POLICY, save_vecnormalize=bool(settings["normalize"]),
-        ))
+        callbacks.append(
+            checkpoint_callback(
+                action_transform,
+                save_freq=max(args.checkpoint_freq // n_envs, 1),
+                save_path=str(checkpoint_dir),
+                name_prefix=CHECKPOINT_PREFIX,
+                save_replay_buffer=algo in OFF_POLICY,
+                save_vecnormalize=bool(settings["normalize"]),
+            )
+        )
     if args.eval_freq > 0:
-        callbacks.append(harness_eval_callback(output_dir, args.eval_freq, args.eval_episodes,
-                                               settings["env_kwargs"], action_transform, verbose=1))
+        callbacks.append(
+            harness_eval_callback(
+                output_dir,
+                args.eval_freq,
+                args.eval_episodes,
+                settings["env_kwargs"],
+                action_transform,
+                verbose=1,
+            )
+        )
 
     # 5.4 learn
     remaining = total - model.num_timesteps
     t0 = time.perf_counter()
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
-                    progress_bar=args.progress, reset_num_timesteps=ckpt is None,
-                    tb_log_name=algo)
+        model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList(callbacks),
+            progress_bar=args.progress,
+            reset_num_timesteps=ckpt is None,
+            tb_log_name=algo,
+        )
     wall = time.perf_counter() - t0
 
     # 5.5 save
@@ -367,13 +448,19 @@ def train(args: TrainArgs) -> Path:
     run_file = output_dir / "run.json"
     previous = json.loads(run_file.read_text()) if (ckpt is not None and run_file.is_file()) else {}
     run = {
-        "algo": algo, "seed": seed, "n_envs": n_envs, "total_timesteps": total,
+        "algo": algo,
+        "seed": seed,
+        "n_envs": n_envs,
+        "total_timesteps": total,
         "num_timesteps": int(model.num_timesteps),
         "wall_time_s": float(previous.get("wall_time_s", 0.0)) + wall,
         "resumed": ckpt is not None or bool(previous.get("resumed", False)),
-        "argv": sys.argv, "torch_threads": torch.get_num_threads(),
-        "args": {k: (v if isinstance(v, (int, float, bool, type(None))) else str(v))
-                 for k, v in asdict(args).items()},
+        "argv": sys.argv,
+        "torch_threads": torch.get_num_threads(),
+        "args": {
+            k: (v if isinstance(v, (int, float, bool, type(None))) else str(v))
+            for k, v in asdict(args).items()
+        },
     }
     run_file.write_text(json.dumps(run, indent=2))
     env.close()

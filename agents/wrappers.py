@@ -28,7 +28,7 @@ THROTTLE_OBS = 3
 
 
 def stay_lit(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """Actions with ``a <= 0`` raised to the minimum lit command where the engine burns (obs[3] > 0)."""
+    """Actions ``a <= 0`` raised to the minimum lit command where the engine burns (obs[3] > 0)."""
     obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
     acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
     lit = obs[:, THROTTLE_OBS] > 0
@@ -99,7 +99,9 @@ class VecLitThrottle(VecStayLit):
 #: dotted name of a gym wrapper -> its VecEnv form, for the native training VecEnv.
 VEC_FORMS = {"agents.wrappers.StayLit": VecStayLit, "agents.wrappers.LitThrottle": VecLitThrottle}
 #: dotted name of a gym wrapper -> its action transform at inference.
-ACTION_TRANSFORMS = {"agents.wrappers.StayLit": "stay_lit",
-                     "agents.wrappers.LitThrottle": "lit_throttle"}
+ACTION_TRANSFORMS = {
+    "agents.wrappers.StayLit": "stay_lit",
+    "agents.wrappers.LitThrottle": "lit_throttle",
+}
 #: action transform name -> function of (observations, actions)
 TRANSFORMS = {"stay_lit": stay_lit, "lit_throttle": lit_throttle}

@@ -45,7 +45,9 @@ def _clean(obj: Any) -> Any:
 #: leaderboard's files have always named ``softland leaderboard --no-progress`` (the committed
 #: results/ were made so), which the suffix keeps.
 OUTPUT_OPTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "leaderboard": (("episodes", "scales", "no_agents", "policy", "env"), ("--no-progress",)),
+    "leaderboard": (
+        ("episodes", "scales", "no_agents", "policy", "env", "no_frontier"), ("--no-progress",)
+    ),
     "reproduce": (("episodes", "seed"), ()),
 }
 
@@ -178,7 +180,15 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             episodes=args.episodes, scales=scales, extra_paths=args.policy,
             include_agents=not args.no_agents, progress=not args.no_progress, env_id=env_id,
         )
-    paths = write_outputs(sections, scales, args.output_dir, args.episodes, command)
+    from softland.leaderboard import guidance_frontier
+
+    frontiers = {}
+    if "SoftLanding-v0" in sections and not args.no_frontier:
+        frontiers["SoftLanding-v0"] = guidance_frontier(
+            sections["SoftLanding-v0"], env_params("SoftLanding-v0"), episodes=args.episodes,
+            progress=not args.no_progress,
+        )
+    paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():
         print(f"\n{env_id}\n" + terminal_table(entries, scales))
     print("\nwrote " + ", ".join(str(p) for p in paths.values()))
@@ -222,6 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--output-dir", default="results")
     lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
     lb.add_argument("--no-progress", action="store_true")
+    lb.add_argument("--no-frontier", action="store_true",
+                    help="skip the guidance's fuel-versus-safety frontier (validation set)")
     lb.add_argument("--env", action="append", choices=ENV_IDS, default=None,
                     help="an env to rank (repeatable; default: all of them)")
 

@@ -1,8 +1,9 @@
 """The leaderboard: every registered policy on one test set per env, at 1x, 2x and 3x the dispersion.
 
 A section per env (``SoftLanding-v0``, ``SoftLandingHard-v0``), each ranked by the same rule
-(:func:`softland_env.scoring.rank_key`, at 1x): higher P(Vk <= 6 m/s) first, then higher
-P(Vk <= 2 m/s), then lower mean fuel relative to the perfect-knowledge bound. The row
+(:func:`softland_env.scoring.rank_key`): higher worst-case P(Vk <= 2 m/s) over x1, x2 and x3
+first, then higher P(Vk <= 2 m/s) at x1, then lower ``fuel_same_speed_ratio`` at x1 (fuel over
+the perfect-knowledge bound of a touchdown at the speed actually reached). The row
 "lqr (no mass scatter)" is the study's case 3: the LQR flown on the same scenarios with the mass
 deviation removed, so it is an easier problem, listed for reference and marked as such.
 """
@@ -10,6 +11,7 @@ deviation removed, so it is an easier problem, listed for reference and marked a
 from __future__ import annotations
 
 import csv
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +28,10 @@ from softland_env.params import EnvParams
 from softland_env.scoring import rank_key as summary_rank_key
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
-COLUMNS = ("p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio")
+COLUMNS = (
+    "p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio",
+    "fuel_same_speed_ratio",
+)
 
 
 @dataclass
@@ -98,7 +103,7 @@ def run_leaderboard(
             sc = scenarios if entry.scenario_transform is None else entry.scenario_transform(scenarios)
             b = bound if entry.scenario_transform is None else fuel_bound(params, sc)[0]
             t0 = time.perf_counter()
-            result = evaluate(entry.policy, sc, params=params, fuel_bound=b)
+            result = evaluate(entry.policy, sc, params=params, fuel_bound=b, same_speed_bound=True)
             entry.seconds += time.perf_counter() - t0
             entry.results[scale] = result.summary
             entry.landing_speeds[scale] = result.records["landing_speed"]
@@ -109,10 +114,91 @@ def run_leaderboard(
     return sorted(entries, key=rank_key)
 
 
+#: Ignition margins of the guidance's trade-off curve (the tuned default is 0.93).
+FRONTIER_MARGINS = (0.85, 0.88, 0.9, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0)
+
+
+@dataclass
+class Frontier:
+    """The guidance's fuel-versus-safety curve on the validation set, and the other policies'
+    points on the same scenarios: ``(margin, fuel_same_speed_ratio at x1, P(Vk <= 2) at x3)`` and
+    ``(name, fuel_same_speed_ratio at x1, P(Vk <= 2) at x3)``."""
+
+    curve: list[tuple[float, float, float]]
+    points: list[tuple[str, float, float]]
+    episodes: int
+
+
+def guidance_frontier(
+    entries: list[Entry], params: EnvParams, episodes: int = DEFAULT_EPISODES,
+    margins: tuple[float, ...] = FRONTIER_MARGINS, progress: bool = False,
+) -> Frontier:
+    """Sweep the guidance's one parameter on the VALIDATION set (never the test set) and fly every
+    other ranked policy of ``entries`` on the same scenarios."""
+    from baselines.guidance import GuidancePolicy
+
+    sets = {
+        scale: make_scenarios(episodes, split="validation", dispersion_scale=scale,
+                              dispersion=dict(params.dispersion))
+        for scale in (1.0, 3.0)
+    }
+    bounds = {scale: fuel_bound(params, sc)[0] for scale, sc in sets.items()}
+
+    def fly(policy: Any) -> tuple[float, float]:
+        x1 = evaluate(policy, sets[1.0], params=params, fuel_bound=bounds[1.0],
+                      same_speed_bound=True).summary
+        x3 = evaluate(policy, sets[3.0], params=params, fuel_bound=bounds[3.0]).summary
+        return float(x1["fuel_same_speed_ratio"]), float(x3["p_soft_2"])
+
+    others = [e for e in entries if e.kind in ("agent", "model") or
+              (e.kind == "baseline" and e.name != "guidance")]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(margins) + len(others), desc="guidance frontier", unit="policy")
+    curve = []
+    for margin in margins:
+        curve.append((margin, *fly(GuidancePolicy(params, ignition_margin=margin))))
+        if bar is not None:
+            bar.update(1)
+    points = []
+    for e in others:
+        points.append((e.name, *fly(e.policy)))
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return Frontier(curve, points, episodes)
+
+
+def frontier_markdown(frontier: Frontier) -> str:
+    """The frontier as tables: the curve, then each policy and whether it beats the curve (it
+    does when some curve point is both thirstier and no safer, with at least one strictly)."""
+    lines = [
+        f"\n### Fuel versus safety against the guidance's frontier (validation set, "
+        f"{frontier.episodes} scenarios per level)\n",
+        "The guidance's ignition margin swept; fuel / same-speed bound at x1, P(Vk <= 2 m/s) at x3. "
+        "A policy beats classical guidance where it sits above and to the left of this curve "
+        "(results/frontier.png).\n",
+        "| guidance margin | fuel/same-speed bound x1 | P(Vk<=2) x3 % |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {m:g} | {f:.4f} | {100 * p:.1f} |" for m, f, p in frontier.curve]
+    lines += ["", "| policy | fuel/same-speed bound x1 | P(Vk<=2) x3 % | beats the frontier |",
+              "|---|---|---|---|"]
+    for name, f, p in frontier.points:
+        beats = any(cf >= f and cp <= p and (cf > f or cp < p) for _m, cf, cp in frontier.curve)
+        dominated = any(cf <= f and cp >= p and (cf < f or cp > p) for _m, cf, cp in frontier.curve)
+        verdict = "yes" if beats and not dominated else ("no" if dominated else "on it")
+        lines.append(f"| {name} | {f:.4f} | {100 * p:.1f} | {verdict} |")
+    return "\n".join(lines) + "\n"
+
+
 def _fmt(key: str, value: float) -> str:
     if key.startswith("p_soft"):
         return f"{100 * value:.1f}"
-    if key == "fuel_bound_ratio":
+    if key in ("fuel_bound_ratio", "fuel_same_speed_ratio"):
         return f"{value:.4f}"
     if key == "fuel_mean":
         return f"{value:.0f}"
@@ -127,6 +213,7 @@ HEADERS = {
     "p99": "Vk 99%",
     "fuel_mean": "fuel kg",
     "fuel_bound_ratio": "fuel/bound",
+    "fuel_same_speed_ratio": "fuel/same-speed bound",
 }
 
 
@@ -140,7 +227,7 @@ def markdown_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
         for e in entries:
             s = e.results[scale]
             rank_str = "-" if e.kind == "reference" else str(rank := rank + 1)
-            cells = " | ".join(_fmt(c, s[c]) for c in COLUMNS)
+            cells = " | ".join(_fmt(c, s.get(c, math.nan)) for c in COLUMNS)
             lines.append(f"| {rank_str} | {e.name} | {cells} | {e.note} |")
     return "\n".join(lines)
 
@@ -158,7 +245,7 @@ ENV_NOTES = {
 
 def write_outputs(
     sections: dict[str, list[Entry]], scales: tuple[float, ...], output_dir: str | Path,
-    episodes: int, command: str,
+    episodes: int, command: str, frontiers: dict[str, Frontier] | None = None,
 ) -> dict[str, Path]:
     """Write the leaderboard of each env of ``sections`` (env id -> ranked entries): one markdown
     file with a section per env, one CSV and one JSON with an ``env`` level, and per env a
@@ -170,11 +257,16 @@ def write_outputs(
     md = (
         f"# Leaderboard\n\nGenerated by `{command}`: {episodes} test scenarios per dispersion "
         "level and env, every policy through the env's 0.04 s cycle.\n\nRanking, in every env: "
-        "P(Vk <= 6 m/s), then P(Vk <= 2 m/s), then mean fuel / perfect-knowledge bound, at x1.\n"
+        "the worst P(Vk <= 2 m/s) over the dispersion levels, then P(Vk <= 2 m/s) at x1, then "
+        "fuel / same-speed bound at x1 (the perfect-knowledge bound of a touchdown at the speed "
+        "the policy reached: landing harder does not look frugal). fuel/bound is against a "
+        "zero-speed touchdown, as before.\n"
     )
     for env_id, entries in sections.items():
         note, _suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
         md += f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n" + markdown_table(entries, scales) + "\n"
+        if frontiers and env_id in frontiers:
+            md += frontier_markdown(frontiers[env_id])
     paths = {"md": out / "leaderboard.md", "csv": out / "leaderboard.csv",
              "json": out / "leaderboard.json"}
     write_text(paths["md"], md)
@@ -187,7 +279,7 @@ def write_outputs(
                 for scale in scales:
                     s = e.results[scale]
                     w.writerow([env_id, e.name, e.kind, scale,
-                                *[repr(float(s[c])) for c in COLUMNS], e.note])
+                                *[repr(float(s.get(c, math.nan))) for c in COLUMNS], e.note])
 
     atomic_write(paths["csv"], write_csv)
     write_json(
@@ -208,6 +300,12 @@ def write_outputs(
              for e in entries if e.kind != "reference" for sc in scales],
             out / f"fuel_vs_soft{suffix}.png", f"Fuel versus soft landing ({env_id}, test set)",
         )
+        if frontiers and env_id in frontiers:
+            fr = frontiers[env_id]
+            paths["frontier" + suffix] = plots.plot_frontier(
+                fr.curve, fr.points, out / f"frontier{suffix}.png",
+                f"{env_id}: learned policies against the guidance's frontier (validation set)",
+            )
     return paths
 
 
@@ -219,5 +317,5 @@ def terminal_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
     for e in entries:
         for scale in scales:
             s = e.results[scale]
-            rows.append(f"{e.name:24s} {scale:>3g} " + " ".join(f"{_fmt(c, s[c]):>11s}" for c in COLUMNS))
+            rows.append(f"{e.name:24s} {scale:>3g} " + " ".join(f"{_fmt(c, s.get(c, math.nan)):>11s}" for c in COLUMNS))
     return "\n".join(rows)

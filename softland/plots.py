@@ -134,3 +134,31 @@ def plot_fuel_vs_soft(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, path)
+
+
+def plot_frontier(
+    curve: Sequence[tuple[float, float, float]],
+    points: Sequence[tuple[str, float, float]],
+    path: str | Path,
+    title: str,
+    curve_label: str = "guidance, ignition margin swept",
+) -> Path:
+    """A classical policy's trade-off curve, ``(parameter, fuel ratio, P(Vk <= 2) at x3)``, and
+    other policies as points ``(name, fuel ratio, P)``: a point above and to the left of the curve
+    is safer at the same fuel, or cheaper at the same safety."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    xs = [c[1] for c in curve]
+    ys = [c[2] for c in curve]
+    ax.plot(xs, ys, "-o", color="black", ms=4, lw=1.2, label=curve_label)
+    for param, x, y in curve:
+        ax.annotate(f"{param:g}", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7,
+                    color="dimgray")
+    for i, (name, x, y) in enumerate(points):
+        ax.scatter([x], [y], s=55, color=f"C{i % 10}", marker="D", label=name, zorder=3)
+    ax.set_xlabel("fuel / same-speed bound, x1 (lower is better)")
+    ax.set_ylabel("P(Vk <= 2 m/s), x3 (higher is better)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    return _save(fig, path)

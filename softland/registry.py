@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 import agents
+from baselines.filtered_guidance import FilteredGuidancePolicy
 from baselines.guidance import GuidancePolicy
 from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
@@ -52,6 +53,8 @@ BASELINES: tuple[PolicySpec, ...] = (
     PolicySpec("lqr (no mass scatter)", "reference", "study case 3: easier scenarios, not ranked",
                LQRPolicy, without_mass_scatter, evaluable=False),
     PolicySpec("guidance", "baseline", "ours", GuidancePolicy),
+    PolicySpec("filtered-guidance", "baseline", "ours: Kalman-filtered, anticipates delay and lag",
+               FilteredGuidancePolicy),
 )
 
 

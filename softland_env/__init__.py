@@ -24,7 +24,7 @@ from softland_env.params import HARD_PARAMS, EnvParams
 #: The older name of :class:`EnvParams` (the same class).
 StageParameters = EnvParams
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"
@@ -48,6 +48,7 @@ def env_params(env_id: str) -> EnvParams:
         return ENV_PARAMS[env_id]
     except KeyError:
         raise ValueError(f"unknown env id {env_id!r}; known: {list(ENV_IDS)}") from None
+
 
 __all__ = [
     "ENV_ID",

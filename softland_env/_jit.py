@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Callable
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -34,16 +34,16 @@ try:  # numba is an optional accelerator: the same source runs as plain Python w
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised in a subprocess test
-    numba = None
+    numba = None  # type: ignore[assignment]
     HAVE_NUMBA = False
 
 #: The threading layer the threaded kernel runs on (see the module docstring).
 THREADING_LAYER = os.environ.get("NUMBA_THREADING_LAYER", "workqueue")
 if HAVE_NUMBA and "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = THREADING_LAYER
+    numba.config.THREADING_LAYER = THREADING_LAYER  # type: ignore[attr-defined]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _package_hash() -> str:
     digest = hashlib.sha256(numba.__version__.encode() if HAVE_NUMBA else b"")
     for path in sorted(_PACKAGE_DIR.glob("*.py")):
@@ -64,7 +64,7 @@ def cache_root() -> Path | None:
     return base / "softland" / "numba"
 
 
-@lru_cache(maxsize=None)
+@cache
 def _cache_dir(source_file: str) -> str | None:
     root = cache_root()
     if root is None:
@@ -108,12 +108,13 @@ def _compile(func: Callable[..., Any], **options: Any) -> Any:
     if folder is None:
         return _numba_njit(cache=False, **options)(func)
     # numba fixes a function's cache folder when it is decorated, from config.CACHE_DIR.
-    saved = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = folder
+    config: Any = numba.config  # its settings are module attributes made at run time
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = folder
     try:
         return _numba_njit(cache=True, **options)(func)
     finally:
-        numba.config.CACHE_DIR = saved
+        config.CACHE_DIR = saved
 
 
 def njit(func: Callable[..., Any]) -> Any:

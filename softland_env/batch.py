@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from softland_env import transition as tr
@@ -35,7 +36,8 @@ from softland_env.physics import HAVE_NUMBA, njit
 from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
 
 #: Per-env attributes that may be changed while running; both are read at the next reset / episode
-#: end, as on the single env (``sigma``: effective sigma per variable; ``soft_landing_speed`` [m/s]).
+#: end, as on the single env (``sigma``: effective sigma per variable; ``soft_landing_speed``
+#: [m/s]).
 SETTABLE_ATTRIBUTES = ("sigma", "soft_landing_speed")
 
 #: Attributes of the env's settings that are the same for every env of a batch.
@@ -131,7 +133,7 @@ def check_action_value(action: Any, num: int | None = None) -> np.ndarray:
 
 
 @njit
-def _copy_finite(src, out):
+def _copy_finite(src: np.ndarray, out: np.ndarray) -> bool:
     """``out[:] = src`` (as float64); False, with ``out`` partly written, at a NaN or infinity."""
     for i in range(src.shape[0]):
         x = src[i]
@@ -206,7 +208,9 @@ _RECORD_STATE_COLUMNS = np.array(
 )
 
 
-def record_blocks(state: np.ndarray, soft_landing_speed: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+def record_blocks(
+    state: np.ndarray, soft_landing_speed: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
     """End-of-episode records of state rows (m, N_STATE) as two blocks.
 
     ``floats`` (6, m) in :data:`RECORD_FLOAT_KEYS` order: ``landing_speed`` [m/s] and
@@ -229,11 +233,13 @@ def record_blocks(state: np.ndarray, soft_landing_speed: np.ndarray | float) -> 
     return floats, flags
 
 
-def episode_records(state: np.ndarray, soft_landing_speed: np.ndarray | float) -> dict[str, np.ndarray]:
+def episode_records(
+    state: np.ndarray, soft_landing_speed: np.ndarray | float
+) -> dict[str, np.ndarray]:
     """:func:`record_blocks` as a dict of arrays, one entry per row."""
     floats, flags = record_blocks(state, soft_landing_speed)
-    out = dict(zip(RECORD_FLOAT_KEYS, floats))
-    out.update(zip(RECORD_BOOL_KEYS, flags))
+    out = dict(zip(RECORD_FLOAT_KEYS, floats, strict=True))
+    out.update(zip(RECORD_BOOL_KEYS, flags, strict=True))
     return out
 
 
@@ -242,8 +248,8 @@ def episode_record(
 ) -> dict[str, Any]:
     """The ``info`` of an episode's last step, from its final state row (plain Python values)."""
     floats, flags = record_blocks(state.reshape(1, -1), soft_landing_speed)
-    out: dict[str, Any] = {k: float(v[0]) for k, v in zip(RECORD_FLOAT_KEYS, floats)}
-    out.update({k: bool(v[0]) for k, v in zip(RECORD_BOOL_KEYS, flags)})
+    out: dict[str, Any] = {k: float(v[0]) for k, v in zip(RECORD_FLOAT_KEYS, floats, strict=True)}
+    out.update({k: bool(v[0]) for k, v in zip(RECORD_BOOL_KEYS, flags, strict=True)})
     out["scenario"] = dict(scenario)
     return out
 
@@ -271,9 +277,15 @@ def initial_rows(
     s = validate_scenario(scenario)
     values = np.array([_scenario_values(s)], dtype=np.float64)
     tr.reset_rows_batch(
-        np.zeros(1, dtype=np.int64), values, np.zeros(1, dtype=np.bool_),
-        np.array([float(noise_key)]), np.zeros((1, N_SCENARIO)), cfg, state.reshape(1, -1),
-        params.reshape(1, -1), np.empty((1, N_SCENARIO)),
+        np.zeros(1, dtype=np.int64),
+        values,
+        np.zeros(1, dtype=np.bool_),
+        np.array([float(noise_key)]),
+        np.zeros((1, N_SCENARIO)),
+        cfg,
+        state.reshape(1, -1),
+        params.reshape(1, -1),
+        np.empty((1, N_SCENARIO)),
     )
 
 
@@ -309,35 +321,39 @@ class StageBatch:
         if parallel is not None and not isinstance(parallel, (bool, np.bool_)):
             raise ValueError(f"parallel must be True, False or None, got {parallel!r}")
         n = int(num_envs)
-        self.num_envs = n
-        self.params = make_params(params, **settings)
-        self.render_mode = check_render_mode(render_mode)
+        self.num_envs: int = n
+        self.params: EnvParams = make_params(params, **settings)
+        self.render_mode: str | None = check_render_mode(render_mode)
         #: Whether :meth:`step` shares the rows out over numba's threads (same results either way).
-        self.parallel = bool(parallel) if parallel is not None else use_parallel(n)
-        self._step_kernel = tr.step_rows_parallel if self.parallel else tr.step_rows
-        self.observation_space = observation_space(self.params.measured)
-        self.action_space = action_space()
-        self.metadata = METADATA
-        self.cfg = self.params.kernel_vector()
-        self.state = np.zeros(
+        self.parallel: bool = bool(parallel) if parallel is not None else use_parallel(n)
+        self._step_kernel: Any = tr.step_rows_parallel if self.parallel else tr.step_rows
+        self.observation_space: spaces.Box = observation_space(self.params.measured)
+        self.action_space: spaces.Box = action_space()
+        self.metadata: dict[str, Any] = METADATA
+        self.cfg: np.ndarray = self.params.kernel_vector()
+        self.state: np.ndarray = np.zeros(
             (n, tr.state_width(self.params.sensor_delay_cycles)), dtype=np.float64
         )
         #: Whether each episode draws a sensor-noise key (after its scenario, from its generator).
-        self.noisy = self.params.noisy
+        self.noisy: bool = self.params.noisy
         #: Each env's physical values (``transition.P_*`` columns).
-        self.physical = np.zeros((n, tr.N_PARAMS), dtype=np.float64)
+        self.physical: np.ndarray = np.zeros((n, tr.N_PARAMS), dtype=np.float64)
         #: Each env's scenario: relative deviations in SCENARIO_KEYS order.
-        self.scenarios = np.zeros((n, len(SCENARIO_KEYS)), dtype=np.float64)
+        self.scenarios: np.ndarray = np.zeros((n, len(SCENARIO_KEYS)), dtype=np.float64)
         sigma = self.params.sigma
         self.sigma: list[dict[str, float]] = [dict(sigma) for _ in range(n)]
         # The same sigmas as rows (SCENARIO_KEYS order) and how many normals a draw takes.
-        self._sigma_rows = np.tile(np.array(_scenario_values(sigma), dtype=np.float64), (n, 1))
-        self._draw_counts = [int(np.count_nonzero(self._sigma_rows[0]))] * n
-        self.soft_landing_speed = np.full(n, self.params.soft_landing_speed, dtype=np.float64)
+        self._sigma_rows: np.ndarray = np.tile(
+            np.array(_scenario_values(sigma), dtype=np.float64), (n, 1)
+        )
+        self._draw_counts: list[int] = [int(np.count_nonzero(self._sigma_rows[0]))] * n
+        self.soft_landing_speed: np.ndarray = np.full(
+            n, self.params.soft_landing_speed, dtype=np.float64
+        )
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.rng_seeds: list[int | None] = [None] * n
-        self.initialized = np.zeros(n, dtype=np.bool_)
-        self._every_row = np.zeros(0, dtype=np.bool_)  # an empty mask: step every row
+        self.initialized: np.ndarray = np.zeros(n, dtype=np.bool_)
+        self._every_row: np.ndarray = np.zeros(0, dtype=np.bool_)  # an empty mask: step every row
         self._renderer: Any = None
 
     @property
@@ -370,12 +386,21 @@ class StageBatch:
         a bool mask of the rows to step (default all); the others, and their outputs, are untouched.
         """
         self._step_kernel(
-            self.state, self.physical, self.cfg, np.ascontiguousarray(actions, dtype=np.float64),
-            self._every_row if active is None else active, obs, rewards, terminated, truncated,
+            self.state,
+            self.physical,
+            self.cfg,
+            np.ascontiguousarray(actions, dtype=np.float64),
+            self._every_row if active is None else active,
+            obs,
+            rewards,
+            terminated,
+            truncated,
         )
 
-    def step_fresh(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`step` of every row into new output arrays ``(obs, rewards, terminated, truncated)``.
+    def step_fresh(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` of every row into new arrays ``(obs, rewards, terminated, truncated)``.
 
         Fresh each call (``np.empty`` costs ~nothing), so callers may keep them.
         """
@@ -428,13 +453,15 @@ class StageBatch:
         keys = np.zeros(count, dtype=np.float64)
         rngs, draw_counts, noisy = self.rngs, self._draw_counts, self.noisy
         for k, i in enumerate(index_array.tolist()):
-            if new_rngs is not None and new_rngs[k] is not None:
-                rngs[i], self.rng_seeds[i] = new_rngs[k]
+            new_rng = new_rngs[k] if new_rngs is not None else None
+            if new_rng is not None:
+                rngs[i], self.rng_seeds[i] = new_rng
             rng = rngs[i]
             if rng is None:
                 rng = self.rng(i)
-            if fixed is not None and fixed[k] is not None:
-                values[k] = _scenario_values(fixed[k])
+            scenario = fixed[k] if fixed is not None else None
+            if scenario is not None:
+                values[k] = _scenario_values(scenario)
                 drawn[k] = False
             else:
                 m = draw_counts[i]
@@ -448,7 +475,9 @@ class StageBatch:
                 keys[k] = draw_noise_key(rng)
         self._fill(index_array, values, drawn, keys)
 
-    def reset_scenarios(self, scenarios: np.ndarray, noise_seeds: Sequence[int] | None = None) -> None:
+    def reset_scenarios(
+        self, scenarios: np.ndarray, noise_seeds: Sequence[int] | None = None
+    ) -> None:
         """Start every row on the given scenarios, an (N, 7) or (N, 5) array of deviations (the
         harness). With noisy sensors, row ``i``'s noise key is what a single env reset with
         ``seed=noise_seeds[i]`` and this scenario draws, so both fly the same noise."""
@@ -463,9 +492,18 @@ class StageBatch:
                 keys[i] = draw_noise_key(seeding.np_random(int(seed))[0])
         self._fill(np.arange(self.num_envs), rows, np.zeros(self.num_envs, dtype=np.bool_), keys)
 
-    def _fill(self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray, keys: np.ndarray) -> None:
+    def _fill(
+        self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray, keys: np.ndarray
+    ) -> None:
         tr.reset_rows_batch(
-            indices, values, drawn, keys, self._sigma_rows, self.cfg, self.state, self.physical,
+            indices,
+            values,
+            drawn,
+            keys,
+            self._sigma_rows,
+            self.cfg,
+            self.state,
+            self.physical,
             self.scenarios,
         )
         self.initialized[indices] = True
@@ -479,7 +517,7 @@ class StageBatch:
 
     # -- records -------------------------------------------------------------------------------
 
-    def scenario_dict(self, i: int) -> dict[str, float]:
+    def scenario_dict(self, i: int | np.integer) -> dict[str, float]:
         """Env ``i``'s scenario as ``SoftLandingEnv.scenario`` holds it."""
         row = self.scenarios[i]
         return {key: float(row[k]) for k, key in enumerate(SCENARIO_KEYS)}
@@ -493,14 +531,16 @@ class StageBatch:
     def record_blocks(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return record_blocks(self.state[indices], self.soft_landing_speed[indices])
 
-    def episode_record(self, i: int) -> dict[str, Any]:
+    def episode_record(self, i: int | np.integer) -> dict[str, Any]:
         """Env ``i``'s end-of-episode info, exactly the single env's."""
-        return episode_record(self.state[i], self.scenario_dict(i), float(self.soft_landing_speed[i]))
+        return episode_record(
+            self.state[i], self.scenario_dict(i), float(self.soft_landing_speed[i])
+        )
 
     # -- per-env attributes (for get_attr / set_attr style access) --------------------------------
 
     def get_attr(self, name: str, i: int) -> Any:
-        """Env ``i``'s value of an attribute of the single env; ``AttributeError`` if unsupported."""
+        """Env ``i``'s value of a single-env attribute; ``AttributeError`` if unsupported."""
         if name == "np_random":
             return self.rng(i)
         if name == "np_random_seed":
@@ -519,7 +559,8 @@ class StageBatch:
         if name in SHARED_ATTRIBUTES:
             return getattr(self, name)
         raise AttributeError(
-            f"SoftLanding batch has no per-env attribute {name!r}; supported: {list(READABLE_ATTRIBUTES)}"
+            f"SoftLanding batch has no per-env attribute {name!r}; "
+            f"supported: {list(READABLE_ATTRIBUTES)}"
         )
 
     def set_attr(self, name: str, value: Any, i: int) -> None:
@@ -532,7 +573,7 @@ class StageBatch:
             if not isinstance(value, Mapping) or not set(STUDY_KEYS) <= set(value):
                 raise ValueError(
                     f"sigma must be a mapping of all of {list(STUDY_KEYS)} (and optionally "
-                    f"{list(SCENARIO_KEYS[len(STUDY_KEYS):])}, else 0)"
+                    f"{list(SCENARIO_KEYS[len(STUDY_KEYS) :])}, else 0)"
                 )
             self.sigma[i] = validate_dispersion({**dict.fromkeys(SCENARIO_KEYS, 0.0), **value}, 1.0)
             self._sigma_rows[i] = _scenario_values(self.sigma[i])
@@ -540,7 +581,9 @@ class StageBatch:
         elif name == "soft_landing_speed":
             value = float(value)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"soft_landing_speed must be a positive finite number, got {value!r}")
+                raise ValueError(
+                    f"soft_landing_speed must be a positive finite number, got {value!r}"
+                )
             self.soft_landing_speed[i] = value
         else:
             raise AttributeError(

@@ -32,7 +32,9 @@ from softland_env.physics import (
     advance_engine,
     advance_triggered,
     njit,
+    njit_parallel,
 )
+from softland_env.transition import prange
 from softland_env.transition import episode_values_batch
 
 MAX_CYCLES = 5000
@@ -157,9 +159,28 @@ def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, l
 
 
 @njit
-def _bound_batch(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
-                 out_trigger, out_fuel):
-    for i in range(v0.shape[0]):
+def free_fall_speed(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt):
+    """Touchdown speed [m/s] with the engine never lit."""
+    h, v, m = h0, v0, m0
+    for _ in range(MAX_CYCLES):
+        h, v, m, _f, _e, events, _s = advance(
+            h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, 0.0, 1
+        )
+        if (events & EV_LEVEL) != 0:
+            return v
+    return v
+
+
+def _bound_rows(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
+                out_trigger, out_fuel):
+    # rows are independent: shared out over numba's threads, the same numbers either way
+    for i in prange(v0.shape[0]):
+        if target[i] > 0.0 and target[i] >= free_fall_speed(
+            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt
+        ):
+            out_trigger[i] = 0.0  # as fast as a fall with the engine never lit: no fuel at all
+            out_fuel[i] = 0.0
+            continue
         trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
                              1.0, h0 - 1e-6, delay[i], lag[i], target[i])
         out_trigger[i] = trig
@@ -168,6 +189,9 @@ def _bound_batch(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_m
             lag[i],
         )
         out_fuel[i] = fuel
+
+
+_bound_batch = njit_parallel(_bound_rows)
 
 
 def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import overload
 
 import numpy as np
 
@@ -17,7 +18,13 @@ import numpy as np
 #: ignition delay and time constant (relative deviations of the ``ignition_delay`` and
 #: ``engine_time_constant`` settings; 0 in the study).
 SCENARIO_KEYS: tuple[str, ...] = (
-    "mass", "speed", "cx", "density", "beta", "ignition_delay", "engine_time_constant"
+    "mass",
+    "speed",
+    "cx",
+    "density",
+    "beta",
+    "ignition_delay",
+    "engine_time_constant",
 )
 #: The study's five: a scenario array of 5 columns means these, the others 0.
 STUDY_KEYS: tuple[str, ...] = SCENARIO_KEYS[:5]
@@ -42,7 +49,7 @@ TRUNCATION_SIGMAS = 4.0
 def validate_dispersion(
     dispersion: Mapping[str, float] | None, dispersion_scale: float = 1.0
 ) -> dict[str, float]:
-    """The effective sigma of each variable: ``dispersion`` (default: the study's) times the scale."""
+    """The effective sigma of each variable: ``dispersion`` (default: the study's) x the scale."""
     if not (isinstance(dispersion_scale, (int, float)) and math.isfinite(dispersion_scale)):
         raise ValueError(f"dispersion_scale must be a finite number, got {dispersion_scale!r}")
     if dispersion_scale < 0:
@@ -65,7 +72,7 @@ def validate_dispersion(
 
 
 def validate_scenario(scenario: Mapping[str, float]) -> dict[str, float]:
-    """A complete scenario dict from a partial one; unknown keys or bad values raise ``ValueError``."""
+    """A complete scenario dict from a partial one; unknown keys, bad values: ``ValueError``."""
     if not isinstance(scenario, Mapping):
         raise ValueError(f"scenario must be a mapping of {list(SCENARIO_KEYS)}, got {scenario!r}")
     unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
@@ -84,7 +91,9 @@ def validate_scenario(scenario: Mapping[str, float]) -> dict[str, float]:
     return out
 
 
-def truncated_normals(rng: np.random.Generator, count: int, out: np.ndarray | None = None) -> np.ndarray:
+def truncated_normals(
+    rng: np.random.Generator, count: int, out: np.ndarray | None = None
+) -> np.ndarray:
     """The first ``count`` draws of ``rng``'s standard-normal stream with ``|z| <= 4``, in order.
 
     The one sampler of the project: truncation at :data:`TRUNCATION_SIGMAS` by redrawing, as the
@@ -114,6 +123,18 @@ def complete_truncated(rng: np.random.Generator, out: np.ndarray) -> None:
     out[:] = kept
 
 
+@overload
+def sample_scenarios(
+    rng: np.random.Generator, sigma: Mapping[str, float], n: None = None
+) -> dict[str, float]: ...
+
+
+@overload
+def sample_scenarios(
+    rng: np.random.Generator, sigma: Mapping[str, float], n: int
+) -> list[dict[str, float]]: ...
+
+
 def sample_scenarios(
     rng: np.random.Generator, sigma: Mapping[str, float], n: int | None = None
 ) -> dict[str, float] | list[dict[str, float]]:
@@ -121,7 +142,8 @@ def sample_scenarios(
 
     With ``n=None`` one scenario dict is returned, else a list of ``n``. The draws for one scenario
     are made variable by variable in :data:`SCENARIO_KEYS` order (variables with sigma 0 draw
-    nothing and are exactly 0), so a list of ``n`` equals ``n`` single draws from the same generator.
+    nothing and are exactly 0), so a list of ``n`` equals ``n`` single draws from the same
+    generator.
     """
     count = 1 if n is None else int(n)
     keys = [k for k in SCENARIO_KEYS if sigma[k] != 0.0]

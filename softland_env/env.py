@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from softland_env import transition as tr
 from softland_env.batch import check_action_value, draw_noise_key, episode_record, initial_rows
@@ -111,39 +109,39 @@ class SoftLandingEnv(gym.Env):
     keyword arguments, or both (the keywords override): ``gym.make("SoftLanding-v0",
     max_ignitions=2)``. ``stage`` (an ``EnvParams`` or a dict of overrides) is the older spelling.
 
-    | argument             | default          | meaning                                             |
-    |----------------------|------------------|-----------------------------------------------------|
-    | `params`             | `EnvParams()`    | all the settings at once                            |
-    | `gravity`            | 9.81             | g [m/s^2]                                           |
-    | `exhaust_velocity`   | 2766.0           | beta [m/s], thrust per unit fuel flow               |
-    | `drag_coefficient`   | 0.8              | cx [-]                                              |
-    | `reference_area`     | 10.75            | S [m^2] (Falcon 9 first stage)                      |
-    | `initial_altitude`   | 2000.0           | start of the leg [m]; also the altitude scale       |
-    | `initial_speed`      | 160.0            | downward speed at the start [m/s]                   |
-    | `initial_mass`       | 20000.0          | mass at the start [kg]                              |
-    | `dry_mass`           | 15000.0          | mass at which the engine starves [kg]               |
-    | `min_flow`           | 195.0            | fuel flow at 60 % throttle [kg/s]                   |
-    | `max_flow`           | 325.0            | fuel flow at 100 % throttle [kg/s]                  |
-    | `design_flow`        | 305.0            | flow of the study's design programme [kg/s]         |
-    | `dt`                 | 0.04             | control and measurement cycle [s]                   |
-    | `substeps`           | 1                | RK4 steps per cycle (events located regardless)     |
-    | `ignition_delay`     | 0.0              | thrust onset this long [s] after the start of the cycle the engine is lit in |
-    | `engine_time_constant` | 0.0            | first-order lag [s] of the flow after onset          |
-    | `altimeter_noise`    | 0.0              | sigma [m] of the white noise on the measured altitude |
-    | `velocimeter_noise`  | 0.0              | sigma [m/s] of the white noise on the measured speed |
-    | `accelerometer_noise` | 0.0             | sigma [m/s^2] of the white noise on the accelerometer |
-    | `sensor_delay`       | 0.0              | age [s] of the measurements (a multiple of `dt`)    |
-    | `dispersion`         | the study's      | dict of sigma per variable (relative; `ignition_delay` and `engine_time_constant` 0) |
-    | `dispersion_scale`   | 1.0              | factor on all sigmas: 0 for none, 2 for robustness  |
-    | `max_ignitions`      | 1                | how many times the engine can be lit                |
-    | `max_time`           | 60.0             | time limit [s] (truncation)                         |
-    | `soft_landing_speed` | 2.0              | threshold of `is_success` [m/s]                     |
-    | `fuel_penalty`       | 0.002            | reward per kg of fuel (subtracted)                  |
-    | `soft_landing_bonus` | 10.0             | reward of a zero-speed touchdown                    |
-    | `bonus_speed_scale`  | 2.0              | [m/s] decay of the bonus with landing speed         |
-    | `impact_penalty`     | 0.1              | reward per m/s of landing speed (subtracted)        |
-    | `shaping_weight`     | 0.1              | weight of the potential-based shaping (0: none)     |
-    | `render_mode`        | None             | "rgb_array" or "human"                              |
+    | argument               | default       | meaning                                             |
+    |------------------------|---------------|-----------------------------------------------------|
+    | `params`               | `EnvParams()` | all the settings at once                            |
+    | `gravity`              | 9.81          | g [m/s^2]                                           |
+    | `exhaust_velocity`     | 2766.0        | beta [m/s], thrust per unit fuel flow               |
+    | `drag_coefficient`     | 0.8           | cx [-]                                              |
+    | `reference_area`       | 10.75         | S [m^2] (Falcon 9 first stage)                      |
+    | `initial_altitude`     | 2000.0        | start of the leg [m]; also the altitude scale       |
+    | `initial_speed`        | 160.0         | downward speed at the start [m/s]                   |
+    | `initial_mass`         | 20000.0       | mass at the start [kg]                              |
+    | `dry_mass`             | 15000.0       | mass at which the engine starves [kg]               |
+    | `min_flow`             | 195.0         | fuel flow at 60 % throttle [kg/s]                   |
+    | `max_flow`             | 325.0         | fuel flow at 100 % throttle [kg/s]                  |
+    | `design_flow`          | 305.0         | flow of the study's design programme [kg/s]         |
+    | `dt`                   | 0.04          | control and measurement cycle [s]                   |
+    | `substeps`             | 1             | RK4 steps per cycle (events located regardless)     |
+    | `ignition_delay`       | 0.0           | [s] from the start of the lit cycle to thrust onset |
+    | `engine_time_constant` | 0.0           | first-order lag [s] of the flow after onset         |
+    | `altimeter_noise`      | 0.0           | white-noise sigma [m] of the measured altitude      |
+    | `velocimeter_noise`    | 0.0           | white-noise sigma [m/s] of the measured speed       |
+    | `accelerometer_noise`  | 0.0           | white-noise sigma [m/s^2] of the accelerometer      |
+    | `sensor_delay`         | 0.0           | age [s] of the measurements (a multiple of `dt`)    |
+    | `dispersion`           | the study's   | dict of relative sigmas (delay and lag: 0)          |
+    | `dispersion_scale`     | 1.0           | factor on all sigmas: 0 for none, 2 for robustness  |
+    | `max_ignitions`        | 1             | how many times the engine can be lit                |
+    | `max_time`             | 60.0          | time limit [s] (truncation)                         |
+    | `soft_landing_speed`   | 2.0           | threshold of `is_success` [m/s]                     |
+    | `fuel_penalty`         | 0.002         | reward per kg of fuel (subtracted)                  |
+    | `soft_landing_bonus`   | 10.0          | reward of a zero-speed touchdown                    |
+    | `bonus_speed_scale`    | 2.0           | [m/s] decay of the bonus with landing speed         |
+    | `impact_penalty`       | 0.1           | reward per m/s of landing speed (subtracted)        |
+    | `shaping_weight`       | 0.1           | weight of the potential-based shaping (0: none)     |
+    | `render_mode`          | None          | "rgb_array" or "human"                              |
 
     ```python
     import gymnasium as gym
@@ -156,9 +154,19 @@ class SoftLandingEnv(gym.Env):
     - v0 (softland 0.1.0): initial version. During 0.1.0's development, before any release, the
       reward gained the potential-based shaping term (``shaping_weight`` 0.1); nothing else of an
       episode changed.
-    - v0 (softland 0.2.0): the same episodes, bit for bit (observations, rewards, infos); the
-      settings became one ``EnvParams`` object and every field a keyword argument of
-      ``gym.make``.
+    - v0 (softland 0.2.0): the same episodes, bit for bit (observations, rewards, end-of-episode
+      records); the settings became one ``EnvParams`` object and every field a keyword argument
+      of ``gym.make``. The engine and sensor settings (``ignition_delay``,
+      ``engine_time_constant``, the three sensor noises, ``sensor_delay``) are new and 0 in v0;
+      scenario dicts gained the keys ``ignition_delay`` and ``engine_time_constant`` (sigma 0 in
+      v0; missing keys mean 0), so ``info["scenario"]`` has seven keys instead of five.
+    - SoftLandingHard-v0 (softland 0.2.0): added beside v0, the same stage with
+      ``params=softland_env.HARD_PARAMS``: thrust begins 0.3 s after the start of the cycle the
+      engine is lit in and the flow follows the command with a 0.15 s lag, both dispersed per
+      episode (relative sigma 8 %); the altimeter, velocimeter and accelerometer have white noise
+      of sigma 0.1 m, 0.1 m/s and 0.1 m/s^2 and report values one cycle (0.04 s) old.
+      Observations 0-2, and 6 computed from them, are the measured values; their bounds are
+      wider (lows -0.01, -0.05, -0.05; altitude high 1.01).
     """
 
     metadata = METADATA
@@ -267,7 +275,6 @@ class SoftLandingEnv(gym.Env):
     def episode_info(self) -> dict[str, Any]:
         """The end-of-episode record (also what the last ``step`` returns in ``info``)."""
         return episode_record(self._state, self.scenario, self.soft_landing_speed)
-
 
 
 __all__ = ["SOFT_LANDING_SPEED", "SoftLandingEnv", "episode_record"]

@@ -27,6 +27,7 @@ import numpy as np
 
 from softland_env import transition as tr
 from softland_env.batch import StageBatch, checked_actions
+from softland_env.bound import fuel_bound as bound_fuel
 from softland_env.config import (
     SCENARIO_KEYS,
     as_scenario_array,
@@ -157,9 +158,17 @@ QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
 
 
 def summarize(
-    landing_speed: np.ndarray, fuel_used: np.ndarray, fuel_bound: np.ndarray | None = None
+    landing_speed: np.ndarray,
+    fuel_used: np.ndarray,
+    fuel_bound: np.ndarray | None = None,
+    same_speed_bound: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Summary of per-episode records. Episodes that did not land count as not soft."""
+    """Summary of per-episode records. Episodes that did not land count as not soft.
+
+    ``fuel_bound`` [kg]: the zero-speed perfect-knowledge bound per episode (adds
+    ``fuel_bound_ratio``); ``same_speed_bound`` [kg]: the bound of a touchdown at each episode's
+    own landing speed (adds ``fuel_same_speed_ratio``, the fair fuel score).
+    """
     vk = np.asarray(landing_speed, dtype=np.float64)
     fuel = np.asarray(fuel_used, dtype=np.float64)
     n = vk.size
@@ -182,6 +191,13 @@ def summarize(
         bound = np.asarray(fuel_bound, dtype=np.float64)
         out["fuel_bound_mean"] = float(bound.mean())
         out["fuel_bound_ratio"] = float(np.mean(fuel / bound))
+    if same_speed_bound is not None:
+        same = np.asarray(same_speed_bound, dtype=np.float64)
+        out["fuel_same_speed_mean"] = float(same.mean())
+        # a touchdown fast enough to need no burn has a bound of 0: met exactly by burning none
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(same > 0.0, fuel / same, np.where(fuel > 0.0, np.inf, 1.0))
+        out["fuel_same_speed_ratio"] = float(np.mean(ratio))
     return out
 
 
@@ -270,6 +286,7 @@ def evaluate(
     deterministic: bool = True,
     fuel_bound: np.ndarray | None = None,
     noise_seed: int = 0,
+    same_speed_bound: bool = False,
     progress: bool = False,
 ) -> EvaluationResult:
     """Fly ``policy`` on every scenario through the env's 0.04 s cycle, all as one batch.
@@ -292,6 +309,11 @@ def evaluate(
         with noisy sensors, episode ``i`` flies the noise of a single env reset with
         ``seed=noise_seed + i`` and ``options={"scenario": scenario i}`` (the scenario sets stay
         pure functions of split, n and dispersion; the noise, of this seed).
+    same_speed_bound:
+        also compute, per episode, the perfect-knowledge bound of a touchdown at the landing speed
+        the policy reached (:func:`softland_env.bound.fuel_bound` with ``landing_speed``): adds
+        the record ``fuel_same_speed_bound`` and the summary's ``fuel_same_speed_ratio``
+        (~1 ms per episode).
     progress:
         show a progress bar over the episodes.
     """
@@ -362,7 +384,11 @@ def evaluate(
     }
     if fuel_bound is not None:
         records["fuel_bound"] = np.asarray(fuel_bound, dtype=np.float64)
-    summary = summarize(records["landing_speed"], records["fuel_used"], fuel_bound)
+    same = None
+    if same_speed_bound:
+        same, _trigger = bound_fuel(settings, scenarios, landing_speed=records["landing_speed"])
+        records["fuel_same_speed_bound"] = same
+    summary = summarize(records["landing_speed"], records["fuel_used"], fuel_bound, same)
     summary["return_mean"] = float(episode_return.mean())
     meta = {"episodes": n, "params": settings.as_dict()}
     return EvaluationResult(records=records, scenarios=scenarios, summary=summary, meta=meta)

@@ -36,7 +36,12 @@ _CHECK_WORDS = {
 
 
 def setting(
-    default: Any, unit: str, doc: str, check: str = "positive", kernel: bool = True, kind: str = "float"
+    default: Any,
+    unit: str,
+    doc: str,
+    check: str = "positive",
+    kernel: bool = True,
+    kind: str = "float",
 ) -> Any:
     """A dataclass field with its unit, its check and whether the kernels read it."""
     return field(
@@ -68,8 +73,9 @@ class EnvParams:
     max_flow: float = setting(325.0, "kg/s", "fuel flow at 100 % throttle")
     design_flow: float = setting(305.0, "kg/s", "flow of the study's design programme")
     dt: float = setting(0.04, "s", "control and measurement cycle")
-    substeps: int = setting(1, "-", "RK4 steps per cycle (events are located regardless)",
-                            kind="int")
+    substeps: int = setting(
+        1, "-", "RK4 steps per cycle (events are located regardless)", kind="int"
+    )
     # -- the episode -------------------------------------------------------------------------
     max_ignitions: int = setting(1, "-", "how many times the engine can be lit", kind="int")
     max_time: float = setting(60.0, "s", "time limit (truncation)")
@@ -77,22 +83,28 @@ class EnvParams:
         2.0, "m/s", "landing speed at or below which a touchdown is a success", kernel=False
     )
     # -- the reward --------------------------------------------------------------------------
-    fuel_penalty: float = setting(1.0 / 500.0, "1/kg", "reward per kg of fuel (subtracted)",
-                                  "finite")
+    fuel_penalty: float = setting(
+        1.0 / 500.0, "1/kg", "reward per kg of fuel (subtracted)", "finite"
+    )
     soft_landing_bonus: float = setting(10.0, "-", "reward of a zero-speed touchdown", "finite")
     bonus_speed_scale: float = setting(2.0, "m/s", "decay of the bonus with landing speed")
-    impact_penalty: float = setting(0.1, "s/m", "reward per m/s of landing speed (subtracted)",
-                                    "finite")
+    impact_penalty: float = setting(
+        0.1, "s/m", "reward per m/s of landing speed (subtracted)", "finite"
+    )
     shaping_weight: float = setting(
         0.1, "s/m", "weight of the potential-based shaping (0: none)", "finite"
     )
     # -- engine dynamics (SoftLandingHard-v0; 0 in the study) --------------------------------
     ignition_delay: float = setting(
-        0.0, "s", "thrust onset this long after the start of the cycle the engine is lit in",
+        0.0,
+        "s",
+        "thrust onset this long after the start of the cycle the engine is lit in",
         "non_negative",
     )
     engine_time_constant: float = setting(
-        0.0, "s", "first-order lag of the flow after onset, dq/dt = (q_cmd - q) / tau",
+        0.0,
+        "s",
+        "first-order lag of the flow after onset, dq/dt = (q_cmd - q) / tau",
         "non_negative",
     )
     # -- sensors (SoftLandingHard-v0; perfect in the study) -----------------------------------
@@ -106,16 +118,25 @@ class EnvParams:
         0.0, "m/s^2", "sigma of the white noise on the accelerometer", "non_negative"
     )
     sensor_delay: float = setting(
-        0.0, "s", "age of the measurements in the observation (a multiple of dt)", "non_negative",
+        0.0,
+        "s",
+        "age of the measurements in the observation (a multiple of dt)",
+        "non_negative",
         kernel=False,
     )
     # -- the dispersion (read when an episode's scenario is drawn) ----------------------------
     dispersion: Any = setting(
-        None, "-", "sigma of each relative deviation (default: the study's)", kernel=False,
+        None,
+        "-",
+        "sigma of each relative deviation (default: the study's)",
+        kernel=False,
         kind="dispersion",
     )
     dispersion_scale: float = setting(
-        1.0, "-", "factor on every sigma: 0 for none, 2 for robustness", "non_negative",
+        1.0,
+        "-",
+        "factor on every sigma: 0 for none, 2 for robustness",
+        "non_negative",
         kernel=False,
     )
 
@@ -150,7 +171,9 @@ class EnvParams:
                 f"dry_mass ({self.dry_mass}) must be below initial_mass ({self.initial_mass})"
             )
         if self.min_flow > self.max_flow:
-            raise ValueError(f"min_flow ({self.min_flow}) must not exceed max_flow ({self.max_flow})")
+            raise ValueError(
+                f"min_flow ({self.min_flow}) must not exceed max_flow ({self.max_flow})"
+            )
         cycles = self.sensor_delay / self.dt
         if abs(cycles - round(cycles)) > 1e-9 * max(1.0, cycles):
             raise ValueError(
@@ -211,8 +234,10 @@ class EnvParams:
         """Whether the engine can have an ignition delay or a lag in some episode."""
         sigma = self.sigma
         return (
-            self.ignition_delay > 0 or self.engine_time_constant > 0
-            or sigma["ignition_delay"] > 0 or sigma["engine_time_constant"] > 0
+            self.ignition_delay > 0
+            or self.engine_time_constant > 0
+            or sigma["ignition_delay"] > 0
+            or sigma["engine_time_constant"] > 0
         )
 
     @property
@@ -221,7 +246,7 @@ class EnvParams:
         return validate_dispersion(dict(self.dispersion), self.dispersion_scale)
 
     def kernel_vector(self) -> np.ndarray:
-        """The float64 settings vector the compiled kernels read, laid out as :data:`KERNEL_LAYOUT`."""
+        """The float64 settings vector the compiled kernels read (layout :data:`KERNEL_LAYOUT`)."""
         values = [float(getattr(self, name)) for name in KERNEL_FIELDS]
         values += [float(derive(self)) for derive in DERIVED.values()]
         return np.array(values, dtype=np.float64)
@@ -267,7 +292,9 @@ HARD_PARAMS = EnvParams(
 DEFAULT_DISPERSION = dict(STUDY_DISPERSION)
 
 
-def make_params(params: EnvParams | None = None, /, stage: Any = None, **settings: Any) -> EnvParams:
+def make_params(
+    params: EnvParams | None = None, /, stage: Any = None, **settings: Any
+) -> EnvParams:
     """An :class:`EnvParams` from one, from keyword settings, or both (settings override).
 
     ``stage`` is the older way to pass stage settings: an :class:`EnvParams` or a mapping of
@@ -278,7 +305,9 @@ def make_params(params: EnvParams | None = None, /, stage: Any = None, **setting
             settings = {**dict(params), **settings}
             params = None
         else:
-            raise ValueError(f"params must be an EnvParams or a mapping, got {type(params).__name__}")
+            raise ValueError(
+                f"params must be an EnvParams or a mapping, got {type(params).__name__}"
+            )
     base = params or EnvParams()
     if stage is not None:
         if isinstance(stage, EnvParams):
@@ -288,10 +317,17 @@ def make_params(params: EnvParams | None = None, /, stage: Any = None, **setting
         elif isinstance(stage, Mapping):
             settings = {**dict(stage), **settings}
         else:
-            raise ValueError(
-                f"stage must be an EnvParams or a mapping, got {type(stage).__name__}"
-            )
+            raise ValueError(f"stage must be an EnvParams or a mapping, got {type(stage).__name__}")
     return base.replace(**settings) if settings else base
 
 
-__all__ = ["DERIVED", "EnvParams", "HARD_PARAMS", "KERNEL_FIELDS", "KERNEL_LAYOUT", "N_CFG", "make_params", "slot"]
+__all__ = [
+    "DERIVED",
+    "EnvParams",
+    "HARD_PARAMS",
+    "KERNEL_FIELDS",
+    "KERNEL_LAYOUT",
+    "N_CFG",
+    "make_params",
+    "slot",
+]

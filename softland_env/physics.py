@@ -67,7 +67,7 @@ def air_density(h):
 
 @njit
 def acceleration(h, v, m, thrust, drag_area, gravity):
-    """Downward acceleration dv/dt [m/s^2] for thrust [N] and ``drag_area`` = cx*S/2*factor [m^2]."""
+    """Downward acceleration dv/dt [m/s^2] for thrust [N], ``drag_area`` = cx*S/2*factor [m^2]."""
     return gravity - (thrust + drag_area * air_density(h) * v * abs(v)) / m
 
 
@@ -211,8 +211,9 @@ def advance(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, subste
 
 
 @njit
-def advance_engine(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps, command,
-                   lag):
+def advance_engine(
+    h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level, substeps, command, lag
+):
     """:func:`advance` with the engine's lag: the flow follows ``command`` [kg/s] with time
     constant ``lag`` [s] (``lag == 0``: constant ``flow``, ``command`` unused).
 
@@ -247,19 +248,22 @@ def advance_engine(h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, level,
             if lit and v1 <= 0.0:
                 # With thrust the speed turns negative and the altitude rises again, so a
                 # touchdown can hide inside the cycle even when h1 > level: look up to the stop.
-                t_stop = locate(h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0,
-                                command, lag)
+                t_stop = locate(
+                    h, v, m, flow, t_left, beta, drag_area, gravity, True, 0.0, command, lag
+                )
                 h_stop, _v, _m = rk4(h, v, m, flow, t_stop, beta, drag_area, gravity, command, lag)
                 if h_stop <= level:
-                    tau = locate(h, v, m, flow, t_stop, beta, drag_area, gravity, False, level,
-                                 command, lag)
+                    tau = locate(
+                        h, v, m, flow, t_stop, beta, drag_area, gravity, False, level, command, lag
+                    )
                     kind = EV_LEVEL
                 else:
                     tau = t_stop
                     kind = EV_STOP
             elif h1 <= level:
-                tau = locate(h, v, m, flow, t_left, beta, drag_area, gravity, False, level,
-                             command, lag)
+                tau = locate(
+                    h, v, m, flow, t_left, beta, drag_area, gravity, False, level, command, lag
+                )
                 kind = EV_LEVEL
             if lit and m1 < dry_mass:
                 if lagging:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from softland_env import transition as tr
@@ -12,22 +14,36 @@ GROUND = 440  # pixel row of the pad
 
 # 3x5 bitmap digits, for the altitude and speed read-outs.
 _GLYPHS = {
-    "0": "111101101101111", "1": "010110010010111", "2": "111001111100111",
-    "3": "111001111001111", "4": "101101111001001", "5": "111100111001111",
-    "6": "111100111101111", "7": "111001001001001", "8": "111101111101111",
-    "9": "111101111001111", ".": "000000000000010", "-": "000000111000000",
-    "m": "000000111111101", "s": "000011010110000", "/": "001001010100100",
+    "0": "111101101101111",
+    "1": "010110010010111",
+    "2": "111001111100111",
+    "3": "111001111001111",
+    "4": "101101111001001",
+    "5": "111100111001111",
+    "6": "111100111101111",
+    "7": "111001001001001",
+    "8": "111101111101111",
+    "9": "111101111001111",
+    ".": "000000000000010",
+    "-": "000000111000000",
+    "m": "000000111111101",
+    "s": "000011010110000",
+    "/": "001001010100100",
     " ": "000000000000000",
 }
 
 
-def _text(img: np.ndarray, x: int, y: int, text: str, color, scale: int = 3) -> None:
+def _text(
+    img: np.ndarray, x: int, y: int, text: str, color: tuple[int, int, int], scale: int = 3
+) -> None:
     for ch in text:
         glyph = _GLYPHS.get(ch, _GLYPHS[" "])
         for idx, bit in enumerate(glyph):
             if bit == "1":
                 r, c = divmod(idx, 3)
-                img[y + r * scale : y + (r + 1) * scale, x + c * scale : x + (c + 1) * scale] = color
+                img[y + r * scale : y + (r + 1) * scale, x + c * scale : x + (c + 1) * scale] = (
+                    color
+                )
         x += 4 * scale
 
 
@@ -37,7 +53,8 @@ class Renderer:
     def __init__(self, stage: EnvParams, human: bool = False) -> None:
         self.stage = stage
         self.human = human
-        self._screen = None
+        self._screen: Any = None  # pygame's display surface, once shown
+        self._clock: Any = None
         sky = np.linspace(0, 1, HEIGHT)[:, None]
         self._background = np.zeros((HEIGHT, WIDTH, 3), dtype=np.uint8)
         self._background[..., 0] = (90 + 80 * sky).astype(np.uint8)

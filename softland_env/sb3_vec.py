@@ -1,8 +1,8 @@
 """A native Stable-Baselines3 ``VecEnv`` for SoftLanding-v0 (SB3 cannot take a Gymnasium VectorEnv).
 
 :class:`SoftLandingVecEnv` steps all N stages with one compiled call, like
-:class:`softland_env.vector.SoftLandingVectorEnv`, over the same :class:`~softland_env.batch.StageBatch`
-rows, but with SB3's conventions:
+:class:`softland_env.vector.SoftLandingVectorEnv`, over the same
+:class:`~softland_env.batch.StageBatch` rows, but with SB3's conventions:
 
 - same-step autoreset: when an env finishes, the returned observation is already the first one of
   its next episode; ``infos[i]["terminal_observation"]`` holds the last one;
@@ -126,7 +126,8 @@ class SoftLandingVecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        """One cycle (0.04 s) of every env: ``(obs float32 (N, 7), rewards float32 (N,), dones, infos)``."""
+        """One cycle (0.04 s) of every env: ``(obs float32 (N, 7), rewards float32 (N,), dones,
+        infos)``."""
         if not self._ready:
             raise RuntimeError("step() called before reset(): call reset() first")
         if self._actions is None:
@@ -183,13 +184,18 @@ class SoftLandingVecEnv(VecEnv):
         """Set ``sigma`` (effective sigma per variable) or ``soft_landing_speed`` [m/s] per env.
 
         Both take effect as on the single env: ``sigma`` at the env's next reset (e.g. for a
-        curriculum), ``soft_landing_speed`` at its next episode end. Others raise ``AttributeError``.
+        curriculum), ``soft_landing_speed`` at its next episode end. Others raise
+        ``AttributeError``.
         """
         for i in self._get_indices(indices):
             self._batch.set_attr(attr_name, value, i)
 
     def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
     ) -> list[Any]:
         """Call a per-env method: ``episode_info`` (the record of the env's current state),
         ``render`` (an RGB array of that env) or ``get_wrapper_attr(name)`` (as :meth:`get_attr`).

@@ -1,4 +1,17 @@
-"""The one ranking rule of the project, used by the leaderboard and by model selection alike."""
+"""The one ranking rule of the project, used by the leaderboard and by model selection alike.
+
+A policy is ranked on its harness summaries at one or more dispersion scales (the leaderboard's
+x1, x2, x3; model selection's validation scales):
+
+1. higher worst-case P(Vk <= 2 m/s) over the scales (robustness first);
+2. then higher P(Vk <= 2 m/s) at the lowest scale;
+3. then lower ``fuel_same_speed_ratio`` at the lowest scale: fuel relative to the perfect-knowledge
+   bound of a touchdown at the speed the policy actually reached, so a policy does not look
+   frugal by landing harder (``fuel_bound_ratio``, then ``fuel_mean`` [kg], where it is absent).
+
+While no landing is soft, lower mean landing speed breaks the tie instead of fuel: less fuel would
+otherwise favour never lighting the engine.
+"""
 
 from __future__ import annotations
 
@@ -6,22 +19,34 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+#: The fuel keys the rule reads, best first.
+FUEL_KEYS = ("fuel_same_speed_ratio", "fuel_bound_ratio", "fuel_mean")
 
-def rank_key(summary: Mapping[str, Any]) -> tuple[float, float, float]:
-    """Sort key of a harness summary, ascending = best first.
 
-    Higher P(Vk <= 6 m/s) first, then higher P(Vk <= 2 m/s), then lower mean fuel relative to the
-    perfect-knowledge bound (``fuel_bound_ratio``; ``fuel_mean`` [kg] where no bound was given).
-    While no landing is soft, lower mean landing speed breaks the tie instead: less fuel would
-    otherwise favour never lighting the engine.
-    """
-    p6 = float(summary["p_soft_6"])
-    p2 = float(summary["p_soft_2"])
+def _fuel(summary: Mapping[str, Any]) -> float:
+    for key in FUEL_KEYS:
+        if key in summary:
+            return float(summary[key])
+    raise KeyError(f"summary has none of {FUEL_KEYS}")
+
+
+def _by_scale(summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """The summaries in increasing scale; a single summary (it has ``p_soft_2``) stands alone."""
+    if "p_soft_2" in summaries:
+        return [summaries]  # type: ignore[list-item]
+    return [summaries[k] for k in sorted(summaries, key=float)]  # type: ignore[index]
+
+
+def rank_key(summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any]) -> tuple[float, float, float]:
+    """Sort key (ascending = best first) of one harness summary or of ``{scale: summary}``."""
+    ordered = _by_scale(summaries)
+    worst = min(float(s["p_soft_2"]) for s in ordered)
+    first = ordered[0]
+    p2 = float(first["p_soft_2"])
     if p2 > 0:
-        fuel = summary.get("fuel_bound_ratio", summary["fuel_mean"])
-        return (-p6, -p2, float(fuel))
-    mean = float(summary["mean"])
-    return (-p6, -p2, 1e3 + (mean if math.isfinite(mean) else 1e6))
+        return (-worst, -p2, _fuel(first))
+    mean = float(first["mean"])
+    return (-worst, -p2, 1e3 + (mean if math.isfinite(mean) else 1e6))
 
 
-__all__ = ["rank_key"]
+__all__ = ["FUEL_KEYS", "rank_key"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from gymnasium import spaces
 
@@ -9,7 +11,7 @@ from gymnasium import spaces
 OBS_LOW = np.array([0.0, -0.01, 0.0, 0.0, 0.0, 0.0, 0.0], dtype=np.float32)
 OBS_HIGH = np.array([1.0, 3.0, 5.0, 1.0, 5.0, 1.0, 10.0], dtype=np.float32)
 
-METADATA = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+METADATA: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
 
 #: With noisy sensors a measured altitude, speed or accelerometer reading can dip below 0.
@@ -36,4 +38,11 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
-__all__ = ["METADATA", "OBS_HIGH", "OBS_LOW", "action_space", "check_render_mode", "observation_space"]
+__all__ = [
+    "METADATA",
+    "OBS_HIGH",
+    "OBS_LOW",
+    "action_space",
+    "check_render_mode",
+    "observation_space",
+]

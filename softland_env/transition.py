@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from softland_env.config import N_SCENARIO
-from softland_env.params import N_CFG, slot
+from softland_env.params import slot
 from softland_env.physics import (
-    EV_LEVEL,
     EV_BURNOUT,
+    EV_LEVEL,
     EV_STOP,
     HAVE_NUMBA,
     advance,
@@ -103,6 +101,7 @@ def state_width(sensor_delay_cycles: int) -> int:
     """Width of a state row whose measurements are ``sensor_delay_cycles`` cycles late."""
     return S_HISTORY + 3 * (int(sensor_delay_cycles) + 1)
 
+
 # Observation scales (the observation table in the env's docstring).
 SPEED_SCALE = 200.0  # m/s
 ACCEL_SCALE = 50.0  # m/s^2
@@ -166,7 +165,8 @@ def episode_values(cfg, scenario):
 @njit
 def episode_values_batch(cfg, scenarios, out):
     """:func:`episode_values` of each row of ``scenarios`` (N, 7) into ``out`` (N, 6), columns
-    initial_mass, initial_speed, exhaust_velocity, drag_area, ignition_delay, engine_time_constant."""
+    initial_mass, initial_speed, exhaust_velocity, drag_area, ignition_delay,
+    engine_time_constant."""
     for i in range(scenarios.shape[0]):
         mass, speed, beta, drag, delay, lag = episode_values(cfg, scenarios[i])
         out[i, 0] = mass
@@ -217,8 +217,19 @@ def _advance_with_engine(state, scenario, cfg, flow):
     if run_time > 0.0:
         command_now = state[S_COMMAND] if engine == ENGINE_RUNNING else 0.0
         h, v, m, flow, more, ev, stop, lit_time = advance_engine(
-            h, v, m, flow if engine == ENGINE_RUNNING else 0.0, run_time, beta, drag, gravity,
-            dry_mass, 0.0, substeps, command_now, lag,
+            h,
+            v,
+            m,
+            flow if engine == ENGINE_RUNNING else 0.0,
+            run_time,
+            beta,
+            drag,
+            gravity,
+            dry_mass,
+            0.0,
+            substeps,
+            command_now,
+            lag,
         )
         elapsed += more
         events |= ev
@@ -310,8 +321,15 @@ def env_step(state, scenario, cfg, action):
     bound = 0.0
     if not terminated:
         bound = reachable_landing_speed(
-            h, v, m, state[S_COMMAND] if state[S_ENGINE] != ENGINE_OFF else flow,
-            state[S_IGNITIONS_LEFT], beta, gravity, cfg[C_MIN_FLOW], cfg[C_MAX_FLOW],
+            h,
+            v,
+            m,
+            state[S_COMMAND] if state[S_ENGINE] != ENGINE_OFF else flow,
+            state[S_IGNITIONS_LEFT],
+            beta,
+            gravity,
+            cfg[C_MIN_FLOW],
+            cfg[C_MAX_FLOW],
         )
     reward += cfg[C_SHAPING] * (state[S_LANDING_BOUND] - bound)
     state[S_LANDING_BOUND] = bound
@@ -438,7 +456,6 @@ def observe_batch(state, cfg, obs):
 # -- batched front-end kernels (vector env, SB3 VecEnv) --------------------------------------------
 
 
-
 @njit
 def reset_rows_batch(indices, values, drawn, keys, sigma, cfg, state, params, scenarios):
     """:func:`initial_rows` for the rows ``indices``, in one call, with the same arithmetic.
@@ -485,17 +502,24 @@ def reset_rows_batch(indices, values, drawn, keys, sigma, cfg, state, params, sc
         st[S_STOP_ALTITUDE] = -1.0
         st[S_LANDING_SPEED] = -1.0
         st[S_LANDING_BOUND] = reachable_landing_speed(
-            h0, speed, mass, 0.0, max_ign, beta, cfg[C_GRAVITY], cfg[C_MIN_FLOW],
+            h0,
+            speed,
+            mass,
+            0.0,
+            max_ign,
+            beta,
+            cfg[C_GRAVITY],
+            cfg[C_MIN_FLOW],
             cfg[C_MAX_FLOW],
         )
         st[S_SPECIFIC_FORCE] = specific_force(h0, speed, mass, 0.0, beta, drag)
         st[S_ONSET_TIME] = -1.0
         st[S_NOISE_KEY] = keys[j]
         if cfg[C_MEASURED] != 0.0:  # the sensors' history starts full of the first reading
-            for slot in range(int(cfg[C_SENSOR_DELAY_CYCLES]) + 1):
-                st[S_HISTORY + 3 * slot] = h0
-                st[S_HISTORY + 3 * slot + 1] = speed
-                st[S_HISTORY + 3 * slot + 2] = st[S_SPECIFIC_FORCE]
+            for entry in range(int(cfg[C_SENSOR_DELAY_CYCLES]) + 1):
+                st[S_HISTORY + 3 * entry] = h0
+                st[S_HISTORY + 3 * entry + 1] = speed
+                st[S_HISTORY + 3 * entry + 2] = st[S_SPECIFIC_FORCE]
 
 
 if HAVE_NUMBA:
@@ -515,7 +539,7 @@ if HAVE_NUMBA:
     _observe_inline = _inline_copy(observe)
     _observe_truth_inline = _inline_copy(observe_truth)
 else:  # pragma: no cover - plain Python
-    prange = range
+    prange = range  # type: ignore[misc]  # numba's prange is range outside numba
     _env_step_inline = env_step
     _observe_inline = observe
     _observe_truth_inline = observe_truth
@@ -564,12 +588,10 @@ def _step_rows_parallel(state, scenario, cfg, actions, active, obs, rewards, ter
             _observe_inline(state[i], cfg, obs[i])
 
 
-if HAVE_NUMBA:
-    #: :func:`step_rows` with the rows shared out over numba's threads (``prange``): rows are
-    #: independent, so the results are the serial kernel's, bit for bit. Compiled on first use.
-    step_rows_parallel = njit_parallel(_step_rows_parallel)
-else:  # pragma: no cover - plain Python: no threads to share out over
-    step_rows_parallel = step_rows
+#: :func:`step_rows` with the rows shared out over numba's threads (``prange``): rows are
+#: independent, so the results are the serial kernel's, bit for bit. Compiled on first use. In
+#: plain Python (no numba), no threads to share out over: the serial kernel itself.
+step_rows_parallel = njit_parallel(_step_rows_parallel) if HAVE_NUMBA else step_rows
 
 
 @njit

@@ -35,13 +35,17 @@ from softland_env.config import SCENARIO_KEYS, validate_scenario
 from softland_env.params import EnvParams
 
 
-def add_reset_infos(batch: StageBatch, infos: dict[str, Any], indices: np.ndarray) -> dict[str, Any]:
+def add_reset_infos(
+    batch: StageBatch, infos: dict[str, Any], indices: np.ndarray
+) -> dict[str, Any]:
     """Add ``{"scenario": ...}`` of the envs just reset, in Gymnasium's vector info layout."""
     _put_scenarios(batch, infos, indices)
     return infos
 
 
-def add_episode_infos(batch: StageBatch, infos: dict[str, Any], indices: np.ndarray) -> dict[str, Any]:
+def add_episode_infos(
+    batch: StageBatch, infos: dict[str, Any], indices: np.ndarray
+) -> dict[str, Any]:
     """Add the end-of-episode record of the envs in ``indices``, vector-style.
 
     The same keys, values and dtypes as ``SyncVectorEnv`` builds from the single env's record (per
@@ -81,13 +85,13 @@ def _put_block(
     updated in place.
     """
     if keys[0] not in infos:
-        block = np.zeros((len(keys), n), dtype=dtype)
+        block: np.ndarray = np.zeros((len(keys), n), dtype=dtype)
         block[:, indices] = values
         masks = np.zeros((len(keys), n), dtype=np.bool_)
         masks[:, indices] = True
         # Iterating a 2-D array yields its rows as views, in C.
-        infos.update(zip(keys, block))
-        infos.update(zip(_mask_keys(keys), masks))
+        infos.update(zip(keys, block, strict=True))
+        infos.update(zip(_mask_keys(keys), masks, strict=True))
         return
     for k, key in enumerate(keys):
         infos[key][indices] = values[k]
@@ -110,16 +114,16 @@ class SoftLandingVectorEnv(VectorEnv):
     """``num_envs`` SoftLanding-v0 envs stepped together by one compiled call per cycle.
 
     Takes the arguments of :class:`softland_env.env.SoftLandingEnv` (an ``EnvParams`` and/or its
-    fields as keywords, validated the same way) plus ``num_envs``; ``single_observation_space`` / ``single_action_space`` are the single
-    env's, ``observation_space`` is ``Box((N, 7), float32)`` and ``action_space`` ``Box(-1, 1,
-    (N, 1), float32)`` (actions of shape (N,) are accepted too).
+    fields as keywords, validated the same way) plus ``num_envs``; ``single_observation_space`` /
+    ``single_action_space`` are the single env's, ``observation_space`` is ``Box((N, 7), float32)``
+    and ``action_space`` ``Box(-1, 1, (N, 1), float32)`` (actions of shape (N,) are accepted too).
 
     - Autoreset: next step (``metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP``), as
       Gymnasium's ``SyncVectorEnv``: the step after an env terminates or truncates resets it,
       ignores its action and returns its first observation with reward 0 and
       ``terminated == truncated == False``.
-    - Seeding: ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list of N seeds is accepted), each
-      env has its own generator, and scenarios are drawn as the single env draws them.
+    - Seeding: ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list of N seeds is accepted),
+      each env has its own generator, and scenarios are drawn as the single env draws them.
     - ``reset(options=...)``: ``{"scenario": {...}}`` replays one scenario in every env being
       reset, ``{"scenarios": [N entries]}`` one per env (``None`` entries draw at random), and
       ``{"reset_mask": bool array (N,)}`` resets only some envs (the others keep their episode).
@@ -184,7 +188,8 @@ class SoftLandingVectorEnv(VectorEnv):
         unknown = sorted(set(options) - {"scenario", "scenarios", "reset_mask"})
         if unknown:
             raise ValueError(
-                f"reset options: unknown key(s) {unknown}; known: ['reset_mask', 'scenario', 'scenarios']"
+                f"reset options: unknown key(s) {unknown}; "
+                "known: ['reset_mask', 'scenario', 'scenarios']"
             )
         mask = options.get("reset_mask")
         if mask is None:
@@ -214,7 +219,7 @@ class SoftLandingVectorEnv(VectorEnv):
             given = options["scenarios"]
             if isinstance(given, Mapping) or not isinstance(given, Sequence) or len(given) != n:
                 raise ValueError(f"options['scenarios'] must be a list of {n} scenarios (or None)")
-            scenarios = [given[i] for i in indices]
+            scenarios = [given[int(i)] for i in indices]
         if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
             super().reset(seed=int(seed))
         self._batch.reset_rows(indices, seeds=[seeds[i] for i in indices], scenarios=scenarios)
@@ -239,7 +244,6 @@ class SoftLandingVectorEnv(VectorEnv):
         if not self._ready:
             raise RuntimeError("step() called before reset() of every env: call reset() first")
         acts = checked_actions(actions, self.num_envs)
-        n = self.num_envs
         # Rows that finished last step are stepped too (cheap, at most a few) and overwritten below.
         obs, rewards, terminated, truncated = batch.step_fresh(acts)
         infos: dict[str, Any] = {}
@@ -259,7 +263,7 @@ class SoftLandingVectorEnv(VectorEnv):
             self.render()
         return obs, rewards, terminated, truncated, infos
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]  # env 0 only, not a tuple
         """Env 0 only: an RGB array (480, 360, 3) uint8 in ``"rgb_array"`` mode, None otherwise."""
         if self.render_mode is None:
             from gymnasium import logger

@@ -18,6 +18,7 @@ def reference_episode(flows, h0, v0, m0, beta, drag_area, g=9.81, dt=0.04):
 
     The engine shuts down for good when the speed reaches 0 with it lit (the env's one ignition).
     """
+
     def rhs(t, y, u):
         h, v, m = y
         return [-v, g - (beta * u + drag_area * _rho(h) * v * abs(v)) / m, -u]
@@ -43,10 +44,23 @@ def reference_episode(flows, h0, v0, m0, beta, drag_area, g=9.81, dt=0.04):
         t_end = (k + 1) * dt
         while t < t_end - 1e-15:
             events = [ground, stop] if u > 0 else [ground]
-            sol = solve_ivp(rhs, (t, t_end), y, args=(u,), events=events, rtol=1e-10,
-                            atol=1e-10, method="DOP853")
+            sol = solve_ivp(
+                rhs,
+                (t, t_end),
+                y,
+                args=(u,),
+                events=events,
+                rtol=1e-10,
+                atol=1e-10,
+                method="DOP853",
+            )
             if sol.t_events[0].size:
-                return sol.y_events[0][0][1], m0 - sol.y_events[0][0][2], sol.t_events[0][0], stopped_above
+                return (
+                    sol.y_events[0][0][1],
+                    m0 - sol.y_events[0][0][2],
+                    sol.t_events[0][0],
+                    stopped_above,
+                )
             if u > 0 and sol.t_events[1].size:
                 t = sol.t_events[1][0]
                 y = sol.y_events[1][0].copy()
@@ -110,8 +124,16 @@ def reference_engine_episode(commands, h0, v0, m0, beta, drag_area, delay, lag, 
             if onset is not None and not dead and t < onset < t_end:
                 seg_end = onset
             events = [ground, stop] if running else [ground]
-            sol = solve_ivp(rhs, (t, seg_end), y, args=(u, running), events=events, rtol=1e-10,
-                            atol=1e-10, method="DOP853")
+            sol = solve_ivp(
+                rhs,
+                (t, seg_end),
+                y,
+                args=(u, running),
+                events=events,
+                rtol=1e-10,
+                atol=1e-10,
+                method="DOP853",
+            )
             if sol.t_events[0].size:
                 yy = sol.y_events[0][0]
                 return yy[1], m0 - yy[2], sol.t_events[0][0], stopped_above

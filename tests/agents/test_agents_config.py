@@ -31,17 +31,23 @@ def test_hyperparameter_files_are_rl_zoo_format_and_plain_data() -> None:
         lr = settings["model_kwargs"]["learning_rate"]
         assert callable(lr) and lr(1.0) == float(hp["learning_rate"][4:]) and lr(0.0) == 0.0
     assert C.load_hyperparams("ppo")["policy_kwargs"] == {
-        "log_std_init": -1.0, "net_arch": {"pi": [64, 64], "vf": [64, 64]}}
+        "log_std_init": -1.0,
+        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+    }
     assert C.load_hyperparams("sac")["policy_kwargs"] == {"net_arch": [64, 64]}
 
 
-@pytest.mark.parametrize("key,value", [
-    ("policy_kwargs", "dict(net_arch=[16, 16])"),
-    ("policy_kwargs", "__import__('os').system('echo evaluated')"),
-    ("normalize", "dict(norm_obs=True, norm_reward=False)"),
-])
-def test_a_python_expression_string_is_rejected_not_evaluated(tmp_path: Path, key, value,
-                                                              capfd) -> None:
+@pytest.mark.parametrize(
+    "key,value",
+    [
+        ("policy_kwargs", "dict(net_arch=[16, 16])"),
+        ("policy_kwargs", "__import__('os').system('echo evaluated')"),
+        ("normalize", "dict(norm_obs=True, norm_reward=False)"),
+    ],
+)
+def test_a_python_expression_string_is_rejected_not_evaluated(
+    tmp_path: Path, key, value, capfd
+) -> None:
     path = tmp_path / "bad.yml"
     path.write_text(yaml.safe_dump({ENV_ID: {**TINY, key: value}}))
     hp = C.load_hyperparams("ppo", path)
@@ -61,8 +67,9 @@ def test_schedules_are_parsed_not_evaluated() -> None:
 
 
 def test_env_kwargs_are_checked_against_env_params() -> None:
-    settings = C.split_hyperparams("ppo", {**TINY, "env_kwargs": {"max_ignitions": 2,
-                                                                  "dispersion_scale": 0.0}})
+    settings = C.split_hyperparams(
+        "ppo", {**TINY, "env_kwargs": {"max_ignitions": 2, "dispersion_scale": 0.0}}
+    )
     assert settings["env_kwargs"] == {"max_ignitions": 2, "dispersion_scale": 0.0}
     with pytest.raises(ValueError, match=r"unknown setting\(s\) \['fuel_penality'\]"):
         C.split_hyperparams("ppo", {**TINY, "env_kwargs": {"fuel_penality": 0.01}})
@@ -86,19 +93,37 @@ def test_unsupported_and_malformed_entries() -> None:
         C.split_hyperparams("ppo", {**TINY, "callback": "agents.callbacks.Nope"})
     with pytest.raises(ValueError, match="noise_type 'ou' is not supported"):
         C.split_hyperparams("sac", {**TINY, "noise_type": "ou"})
-    s = C.split_hyperparams("sac", {**TINY, "normalize": {"norm_reward": False},
-                                    "train_freq": [1, "episode"], "noise_type": "normal"})
+    s = C.split_hyperparams(
+        "sac",
+        {
+            **TINY,
+            "normalize": {"norm_reward": False},
+            "train_freq": [1, "episode"],
+            "noise_type": "normal",
+        },
+    )
     assert s["normalize"] is True and s["normalize_kwargs"] == {"norm_reward": False}
     assert s["model_kwargs"]["train_freq"] == (1, "episode")
     assert "action_noise" in s["model_kwargs"]
 
 
-# -- the dataclass command line ----------------------------------------------------------------------
+# -- the dataclass command line --------------------------------------------------------------------
 
 #: A value for every field of TrainArgs, none of them its default.
-EVERY_FIELD = {"algo": "sac", "config": "my.yml", "total_timesteps": 5, "seed": 3, "n_envs": 2,
-               "output_dir": "out/x", "resume": True, "eval_freq": 7, "eval_episodes": 9,
-               "checkpoint_freq": 11, "progress": False, "verbose": 2}
+EVERY_FIELD = {
+    "algo": "sac",
+    "config": "my.yml",
+    "total_timesteps": 5,
+    "seed": 3,
+    "n_envs": 2,
+    "output_dir": "out/x",
+    "resume": True,
+    "eval_freq": 7,
+    "eval_episodes": 9,
+    "checkpoint_freq": 11,
+    "progress": False,
+    "verbose": 2,
+}
 
 
 def test_cli_parses_every_field() -> None:
@@ -115,16 +140,18 @@ def test_cli_parses_every_field() -> None:
     assert T.parse_args(argv) == T.TrainArgs(**EVERY_FIELD)
     # the defaults of the command line are the dataclass's own
     assert T.parse_args([]) == defaults
-    # the flags of before the dataclass still work (tests/test_robustness.py runs them)
+    # the flags of before the dataclass still work (tests/agents/test_agents_resume.py runs them)
     args = T.parse_args(["--algo", "ppo", "--no-progress", "--resume", "--eval-freq", "0"])
     assert (args.progress, args.resume, args.eval_freq) == (False, True, 0)
 
 
 def test_cli_rejects_unknown_flags_and_bad_values(capsys) -> None:
-    for argv, needle in ((["--total-timestep", "5"], "unrecognized arguments"),
-                         (["--algo", "dqn"], "invalid choice"),
-                         (["--seed", "x"], "invalid int value"),
-                         (["--eval-freq", "-1"], "eval_freq must be an integer >= 0")):
+    for argv, needle in (
+        (["--total-timestep", "5"], "unrecognized arguments"),
+        (["--algo", "dqn"], "invalid choice"),
+        (["--seed", "x"], "invalid int value"),
+        (["--eval-freq", "-1"], "eval_freq must be an integer >= 0"),
+    ):
         with pytest.raises(SystemExit) as exc:
             T.parse_args(argv)
         assert exc.value.code == 2
@@ -162,13 +189,35 @@ def test_rl_zoo3_trains_from_the_shipped_yaml(tmp_path: Path, algo) -> None:
     import agents
 
     root = Path(__file__).resolve().parents[2]
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", ENV_ID,
-           "--gym-packages", "softland_env", "--conf-file", f"agents/hyperparams/{algo}.yml",
-           "-n", "2048", "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0",
-           "--num-threads", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        algo,
+        "--env",
+        ENV_ID,
+        "--gym-packages",
+        "softland_env",
+        "--conf-file",
+        f"agents/hyperparams/{algo}.yml",
+        "-n",
+        "2048",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--num-threads",
+        "1",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     (model,) = tmp_path.glob(f"{algo}/{ENV_ID}_*/{ENV_ID}.zip")
     policy = agents.load(model, algo=algo, action_transform="lit_throttle")
-    assert policy.model.policy_kwargs["net_arch"] == C.load_hyperparams(algo)["policy_kwargs"]["net_arch"]
+    assert (
+        policy.model.policy_kwargs["net_arch"]
+        == C.load_hyperparams(algo)["policy_kwargs"]["net_arch"]
+    )

@@ -34,8 +34,14 @@ def test_load_does_not_import_the_training_code() -> None:
         "policy.predict([[0.5, 0.5, 0.0, 0.0, 0.0, 1.0, 0.2]])\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'agents')))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
     loaded = set(json.loads(out.strip().splitlines()[-1]))
     assert "agents.train" not in loaded
     assert loaded <= {"agents", "agents.policy", "agents.wrappers"}, loaded

@@ -43,4 +43,7 @@ def test_shipped_agent_reaches_its_card(name: str) -> None:
         assert _within_mean(fig["mean"], fig["std"], vk[np.isfinite(vk)]), (name, scale, "mean")
         assert _within_mean(fig["fuel_mean"], fig["fuel_std"], fuel), (name, scale, "fuel")
         assert _within_mean(fig["fuel_bound_ratio"], fig["fuel_bound_ratio_std"], fuel / bound), (
-            name, scale, "fuel_bound_ratio")
+            name,
+            scale,
+            "fuel_bound_ratio",
+        )

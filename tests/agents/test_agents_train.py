@@ -18,16 +18,27 @@ from agents.policy import saved_action_transform
 from softland_env import ENV_ID, scoring
 
 TINY_PPO = {
-    "n_envs": 4, "policy": "MlpPolicy", "n_steps": 128, "batch_size": 128, "n_epochs": 2,
-    "gamma": 0.999, "policy_kwargs": {"log_std_init": -1.0, "net_arch": [16, 16]},
+    "n_envs": 4,
+    "policy": "MlpPolicy",
+    "n_steps": 128,
+    "batch_size": 128,
+    "n_epochs": 2,
+    "gamma": 0.999,
+    "policy_kwargs": {"log_std_init": -1.0, "net_arch": [16, 16]},
     "env_wrapper": "agents.wrappers.StayLit",
     "callback": [{"agents.callbacks.InitialActionBias": {"bias": -1.0}}],
     "env_kwargs": {"dispersion_scale": 2.0},
 }
 TINY_SAC = {
-    "n_envs": 4, "policy": "MlpPolicy", "learning_starts": 200, "batch_size": 64,
-    "buffer_size": 5000, "train_freq": 4, "gradient_steps": 1,
-    "policy_kwargs": {"net_arch": [16, 16]}, "env_wrapper": "agents.wrappers.StayLit",
+    "n_envs": 4,
+    "policy": "MlpPolicy",
+    "learning_starts": 200,
+    "batch_size": 64,
+    "buffer_size": 5000,
+    "train_freq": 4,
+    "gradient_steps": 1,
+    "policy_kwargs": {"net_arch": [16, 16]},
+    "env_wrapper": "agents.wrappers.StayLit",
 }
 
 
@@ -62,15 +73,45 @@ def test_short_training_saves_reloads_and_resumes(tmp_path: Path, algo, config, 
     if algo == "ppo":  # through the command line and a YAML file
         path = tmp_path / "tiny.yml"
         path.write_text(yaml.safe_dump({ENV_ID: config}))
-        assert T.main(["--algo", algo, "--config", str(path), "--total-timesteps", str(steps // 2),
-                       "--seed", "1", "--output-dir", str(out), "--eval-freq", str(steps // 4),
-                       "--eval-episodes", "10", "--checkpoint-freq", str(steps // 2),
-                       "--no-progress"]) == 0
+        assert (
+            T.main(
+                [
+                    "--algo",
+                    algo,
+                    "--config",
+                    str(path),
+                    "--total-timesteps",
+                    str(steps // 2),
+                    "--seed",
+                    "1",
+                    "--output-dir",
+                    str(out),
+                    "--eval-freq",
+                    str(steps // 4),
+                    "--eval-episodes",
+                    "10",
+                    "--checkpoint-freq",
+                    str(steps // 2),
+                    "--no-progress",
+                ]
+            )
+            == 0
+        )
         final = out / "final_model.zip"
     else:  # through the Python API and a mapping
-        final = T.train(T.TrainArgs(algo=algo, config=config, total_timesteps=steps // 2, seed=1,
-                                    output_dir=out, eval_freq=steps // 4, eval_episodes=10,
-                                    checkpoint_freq=steps // 2, progress=False))
+        final = T.train(
+            T.TrainArgs(
+                algo=algo,
+                config=config,
+                total_timesteps=steps // 2,
+                seed=1,
+                output_dir=out,
+                eval_freq=steps // 4,
+                eval_episodes=10,
+                checkpoint_freq=steps // 2,
+                progress=False,
+            )
+        )
     assert final.is_file() and (out / "best_model.zip").is_file()
     assert len((out / "evaluations.jsonl").read_text().splitlines()) >= 2
     _assert_best_is_first_minimum_of_rank_key(out)
@@ -95,8 +136,19 @@ def test_short_training_saves_reloads_and_resumes(tmp_path: Path, algo, config, 
     agents.load(ckpt[0], algo=algo)  # the checkpoint loads too
     assert np.all(a1[obs[:, 3] > 0] > 0), "StayLit: a lit engine is never commanded off"
     # resume continues to the new total
-    T.train(T.TrainArgs(algo=algo, config=config, total_timesteps=steps, seed=1, output_dir=out,
-                        resume=True, eval_freq=0, checkpoint_freq=0, progress=False))
+    T.train(
+        T.TrainArgs(
+            algo=algo,
+            config=config,
+            total_timesteps=steps,
+            seed=1,
+            output_dir=out,
+            resume=True,
+            eval_freq=0,
+            checkpoint_freq=0,
+            progress=False,
+        )
+    )
     run = json.loads((out / "run.json").read_text())
     assert run["resumed"] and run["num_timesteps"] >= steps
     assert saved_action_transform(final) == "stay_lit"
@@ -104,8 +156,15 @@ def test_short_training_saves_reloads_and_resumes(tmp_path: Path, algo, config, 
 
 @pytest.mark.slow
 def test_short_imitation_run(tmp_path: Path) -> None:
-    args = B.ImitateArgs(algo="ppo", config=TINY_PPO, output_dir=tmp_path / "bc", episodes=20,
-                         dagger_rounds=1, epochs=1, eval_episodes=20)
+    args = B.ImitateArgs(
+        algo="ppo",
+        config=TINY_PPO,
+        output_dir=tmp_path / "bc",
+        episodes=20,
+        dagger_rounds=1,
+        epochs=1,
+        eval_episodes=20,
+    )
     best = B.imitate(args)
     out = tmp_path / "bc"
     assert best == out / "best_model.zip" and (out / "final_model.zip").is_file()
@@ -121,8 +180,10 @@ def test_short_imitation_run(tmp_path: Path) -> None:
 def test_imitation_cli_is_the_dataclass() -> None:
     from agents.dataclass_cli import parse
 
-    args = parse(B.ImitateArgs, ["--algo", "sac", "--episodes", "5", "--dagger-rounds", "0",
-                                 "--dispersion-scale", "1.5"])
+    args = parse(
+        B.ImitateArgs,
+        ["--algo", "sac", "--episodes", "5", "--dagger-rounds", "0", "--dispersion-scale", "1.5"],
+    )
     assert args == B.ImitateArgs(algo="sac", episodes=5, dagger_rounds=0, dispersion_scale=1.5)
     assert args.run_dir == Path("runs/bc_sac")
     with pytest.raises(SystemExit):

@@ -7,14 +7,14 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from reference import reference_engine_episode
 
 import softland_env
+from reference import reference_engine_episode
 from softland_env import transition as tr
 from softland_env.batch import StageBatch
 from softland_env.env import SoftLandingEnv
 from softland_env.harness import evaluate, make_scenarios
-from softland_env.params import HARD_PARAMS, EnvParams
+from softland_env.params import HARD_PARAMS
 from softland_env.vector import SoftLandingVectorEnv
 
 
@@ -42,8 +42,14 @@ def test_engine_matches_solve_ivp(ign, delay, lag):
             break
     p = env._physical
     vk, fuel, t, stopped = reference_engine_episode(
-        commands, 2000.0, p[tr.P_INITIAL_SPEED], p[tr.P_INITIAL_MASS], p[tr.P_EXHAUST_VELOCITY],
-        p[tr.P_DRAG_AREA], delay, lag,
+        commands,
+        2000.0,
+        p[tr.P_INITIAL_SPEED],
+        p[tr.P_INITIAL_MASS],
+        p[tr.P_EXHAUST_VELOCITY],
+        p[tr.P_DRAG_AREA],
+        delay,
+        lag,
     )
     assert abs(info["landing_speed"] - vk) < 0.05
     assert abs(info["fuel_used"] - fuel) < 0.5
@@ -95,8 +101,9 @@ def test_noise_changes_the_observation_not_the_trajectory():
     and delay, bit for bit; the observations differ, and by about the set sigmas."""
     actions = [-1.0] * 190 + [0.8] * 400
     clean = SoftLandingEnv(dispersion_scale=0.0)
-    noisy = SoftLandingEnv(dispersion_scale=0.0, altimeter_noise=2.0, velocimeter_noise=0.5,
-                           accelerometer_noise=0.3)
+    noisy = SoftLandingEnv(
+        dispersion_scale=0.0, altimeter_noise=2.0, velocimeter_noise=0.5, accelerometer_noise=0.3
+    )
     late = SoftLandingEnv(dispersion_scale=0.0, sensor_delay=0.12)
     runs = {}
     for name, env in (("clean", clean), ("noisy", noisy), ("late", late)):
@@ -118,7 +125,9 @@ def test_noise_changes_the_observation_not_the_trajectory():
     np.testing.assert_array_equal(runs["noisy"][1][:, 3:6], runs["clean"][1][:, 3:6])
     # three cycles late: the observation at step k is the clean one of step k - 3
     np.testing.assert_array_equal(runs["late"][1][3:, :3], runs["clean"][1][:-3, :3])
-    np.testing.assert_array_equal(runs["late"][1][:3, :3], np.repeat(runs["clean"][1][:1, :3], 3, 0))
+    np.testing.assert_array_equal(
+        runs["late"][1][:3, :3], np.repeat(runs["clean"][1][:1, :3], 3, 0)
+    )
 
 
 def test_noise_is_white_and_reproducible_per_seed():
@@ -159,13 +168,18 @@ def test_noise_identical_in_single_env_vector_env_and_harness():
     actions = [-1.0] * 180 + [1.0] * 600
     seeds = [100, 101, 102, 103]
     singles = [
-        _single_env_episode(params, dict(zip(softland_env.SCENARIO_KEYS, row)), s, actions)
-        for row, s in zip(scenarios, seeds)
+        _single_env_episode(
+            params, dict(zip(softland_env.SCENARIO_KEYS, row, strict=True)), s, actions
+        )
+        for row, s in zip(scenarios, seeds, strict=True)
     ]
     # vector env: the same seeds and scenarios
     venv = SoftLandingVectorEnv(4, params)
     obs, _ = venv.reset(
-        seed=seeds, options={"scenarios": [dict(zip(softland_env.SCENARIO_KEYS, r)) for r in scenarios]}
+        seed=seeds,
+        options={
+            "scenarios": [dict(zip(softland_env.SCENARIO_KEYS, r, strict=True)) for r in scenarios]
+        },
     )
     for i in range(4):
         np.testing.assert_array_equal(obs[i], singles[i][0][0])
@@ -193,9 +207,15 @@ def test_noise_identical_in_single_env_vector_env_and_harness():
 def test_new_settings_at_zero_reproduce_v0_bit_for_bit():
     """Explicit zeros, and a nonzero dispersion of a delay that is 0, leave v0 as it was."""
     plain = SoftLandingEnv()
-    zeros = SoftLandingEnv(ignition_delay=0.0, engine_time_constant=0.0, altimeter_noise=0.0,
-                           velocimeter_noise=0.0, accelerometer_noise=0.0, sensor_delay=0.0,
-                           dispersion={"ignition_delay": 0.0, "engine_time_constant": 0.0})
+    zeros = SoftLandingEnv(
+        ignition_delay=0.0,
+        engine_time_constant=0.0,
+        altimeter_noise=0.0,
+        velocimeter_noise=0.0,
+        accelerometer_noise=0.0,
+        sensor_delay=0.0,
+        dispersion={"ignition_delay": 0.0, "engine_time_constant": 0.0},
+    )
     rng = np.random.default_rng(0)
     for seed in range(3):
         o1, _ = plain.reset(seed=seed)
@@ -238,8 +258,15 @@ def test_hard_env_passes_the_checkers_and_scenarios_disperse_the_engine():
     check_env(gym.make("SoftLandingHard-v0").unwrapped, skip_render_check=True)
     sb3_check_env(gym.make("SoftLandingHard-v0").unwrapped)
     env = gym.make("SoftLandingHard-v0")
-    draws = np.array([[env.reset(seed=s)[1]["scenario"][k] for k in ("ignition_delay", "engine_time_constant")]
-                      for s in range(2000)])
+    draws = np.array(
+        [
+            [
+                env.reset(seed=s)[1]["scenario"][k]
+                for k in ("ignition_delay", "engine_time_constant")
+            ]
+            for s in range(2000)
+        ]
+    )
     np.testing.assert_allclose(draws.std(axis=0), [0.08, 0.08], rtol=0.08)
     assert (np.abs(draws).max(axis=0) <= 0.32 + 1e-12).all()
     # the drawn delay and lag are what the engine flies

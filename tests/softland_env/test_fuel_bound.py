@@ -12,10 +12,20 @@ from softland_env.params import EnvParams
 
 # fuel_bound(StageParameters(), make_scenarios(5, split="test")) before the bound moved out of
 # baselines/programme.py (commit 192f7cb): the numbers must stay bit for bit.
-PREVIOUS_FUEL = [1555.1928492785955, 1431.2441952739027, 1534.7979686127655, 1517.6064991779494,
-                 1536.626528945686]
-PREVIOUS_TRIGGER = [435.56706859545, 394.87467810493854, 423.75865077551543, 422.7938492790114,
-                    425.26286745757864]
+PREVIOUS_FUEL = [
+    1555.1928492785955,
+    1431.2441952739027,
+    1534.7979686127655,
+    1517.6064991779494,
+    1536.626528945686,
+]
+PREVIOUS_TRIGGER = [
+    435.56706859545,
+    394.87467810493854,
+    423.75865077551543,
+    422.7938492790114,
+    425.26286745757864,
+]
 
 
 def test_default_bound_equals_the_previous_numbers():
@@ -24,10 +34,18 @@ def test_default_bound_equals_the_previous_numbers():
     np.testing.assert_array_equal(trigger, PREVIOUS_TRIGGER)
 
 
-@pytest.mark.parametrize("setting,value", [
-    ("exhaust_velocity", 2900.0), ("initial_mass", 20500.0), ("initial_speed", 150.0),
-    ("reference_area", 12.0), ("max_flow", 300.0), ("gravity", 9.0), ("initial_altitude", 1900.0),
-])
+@pytest.mark.parametrize(
+    "setting,value",
+    [
+        ("exhaust_velocity", 2900.0),
+        ("initial_mass", 20500.0),
+        ("initial_speed", 150.0),
+        ("reference_area", 12.0),
+        ("max_flow", 300.0),
+        ("gravity", 9.0),
+        ("initial_altitude", 1900.0),
+    ],
+)
 def test_bound_uses_the_settings_it_is_given(setting, value):
     scenarios = make_scenarios(5, split="test")
     default, _ = fuel_bound(EnvParams(), scenarios)
@@ -48,7 +66,7 @@ def test_bound_maps_scenarios_with_the_envs_own_mapping():
     scenarios = make_scenarios(20, split="test", dispersion_scale=2.0)
     values = physical_values(heavier, scenarios)
     cfg = heavier.kernel_vector()
-    for row, s in zip(values, scenarios):
+    for row, s in zip(values, scenarios, strict=True):
         assert tuple(row) == tr.episode_values(cfg, s)
 
 

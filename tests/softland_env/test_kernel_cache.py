@@ -38,7 +38,11 @@ def _run(copy_root: Path, cache: Path) -> str:
     env = dict(os.environ, PYTHONPATH=str(copy_root), SOFTLAND_CACHE_DIR=str(cache))
     env.pop("SOFTLAND_DISABLE_NUMBA", None)
     out = subprocess.run(
-        [sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=300,
+        [sys.executable, "-c", PROBE],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
         cwd=copy_root,
     )
     assert out.returncode == 0, out.stderr
@@ -50,7 +54,9 @@ def test_edit_of_a_callee_is_never_served_stale(tmp_path):
     polynomial in physics.py (a callee of transition.env_step) used to be ignored. The cache
     folder is keyed by the package's sources, so the edited copy computes the new value."""
     copy_root = tmp_path / "src"
-    shutil.copytree(PACKAGE, copy_root / "softland_env", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        PACKAGE, copy_root / "softland_env", ignore=shutil.ignore_patterns("__pycache__")
+    )
     cache = tmp_path / "cache"
     first = _run(copy_root, cache)
     assert _run(copy_root, cache) == first  # warm: same answer from the cache

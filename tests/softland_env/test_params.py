@@ -77,7 +77,9 @@ def test_frozen_hashable_and_every_front_end_takes_it():
     p = EnvParams(max_ignitions=2, dispersion={"mass": 0.02}, dispersion_scale=2.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.gravity = 1.0  # type: ignore[misc]
-    assert hash(p) == hash(EnvParams(max_ignitions=2, dispersion={"mass": 0.02}, dispersion_scale=2.0))
+    assert hash(p) == hash(
+        EnvParams(max_ignitions=2, dispersion={"mass": 0.02}, dispersion_scale=2.0)
+    )
     assert p.sigma["mass"] == 0.04 and p.sigma["speed"] == 0.025
     assert make_params(p, max_time=30.0).max_time == 30.0
     assert make_params(stage={"gravity": 9.0}).gravity == 9.0

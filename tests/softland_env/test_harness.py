@@ -1,4 +1,4 @@
-"""The harness's statistics and scenario sets, and the reproduction of the study's case 1."""
+"""The harness's statistics, scenario sets, policy forms and result files."""
 
 import json
 
@@ -6,10 +6,7 @@ import numpy as np
 import pytest
 import scipy.stats as st
 
-from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
-from baselines.programme import design_programme, fly_programme_batch
-from softland_env.params import EnvParams
 from softland_env.harness import (
     bootstrap_mean_interval,
     evaluate,
@@ -112,23 +109,3 @@ def test_scenario_file(tmp_path):
         load_scenario_file(bad)
     with pytest.raises(ValueError, match="does not exist"):
         load_scenario_file(tmp_path / "missing.json")
-
-
-def test_open_loop_nominal_lands_softly():
-    prog = design_programme(EnvParams())
-    r = fly_programme_batch(EnvParams(), np.zeros((1, 5)), prog.ignition_altitude, prog.flow)
-    assert r["landing_speed"][0] < 0.5 and not r["stop_altitude"][0] > 1e-6
-    grid = evaluate(OpenLoopPolicy(), np.zeros((1, 5))).records["landing_speed"][0]
-    assert grid < 0.5
-    lqr = evaluate(LQRPolicy(), np.zeros((1, 5))).records["landing_speed"][0]
-    assert lqr < 0.5
-
-
-def test_case1_reproduces_the_study():
-    """1000 scenarios, in-cycle trigger: within 1 m/s of the study's mean 17.47 and sigma 9.61."""
-    stage = EnvParams()
-    prog = design_programme(stage)
-    r = fly_programme_batch(stage, make_scenarios(1000), prog.ignition_altitude, prog.flow)
-    m = moments(r["landing_speed"])
-    assert abs(m["mean"] - 17.4698) < 1.0
-    assert abs(m["std"] - 9.608866) < 1.0

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import softland_env  # noqa: F401 - registers SoftLanding-v0
+import softland_env  # registers SoftLanding-v0
 from softland_env import transition as tr
 from softland_env.batch import StageBatch
 from softland_env.vector import SoftLandingVectorEnv
@@ -18,7 +18,9 @@ ENV_ID = "SoftLanding-v0"
 
 
 def make_vec(num_envs: int, **kwargs: Any) -> SoftLandingVectorEnv:
-    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    return gym.make_vec(
+        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
 
 
 def assert_same(a: Any, b: Any, path: str = "") -> None:
@@ -29,7 +31,9 @@ def assert_same(a: Any, b: Any, path: str = "") -> None:
         for key in a:
             assert_same(a[key], b[key], f"{path}.{key}")
     elif isinstance(a, np.ndarray):
-        assert (a.dtype, a.shape) == (b.dtype, b.shape), f"{path}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), (
+            f"{path}: {a.dtype}{a.shape} vs {b.dtype}{b.shape}"
+        )
         np.testing.assert_array_equal(a, b, err_msg=path)
     else:
         assert a == b or (a != a and b != b), f"{path}: {a!r} != {b!r}"
@@ -137,16 +141,16 @@ def test_vector_env_equals_single_envs(kwargs, n_steps):
 
 
 def test_infos_equal_sync_vector_env():
-    """Reset and step infos (end-of-episode records, scenarios, masks, dtypes) as SyncVectorEnv's."""
+    """Reset and step infos (episode-end records, scenarios, masks, dtypes) as SyncVectorEnv's."""
     n, kwargs = 5, {"max_time": 2.0, "max_ignitions": 2}
     envs = make_vec(n, **kwargs)
     sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kwargs)
-    for a, b in zip(envs.reset(seed=3), sync.reset(seed=3)):
+    for a, b in zip(envs.reset(seed=3), sync.reset(seed=3), strict=True):
         assert_same(a, b)
     finished = 0
     for t, actions in enumerate(random_actions(160, n, seed=4)):
         out_v, out_s = envs.step(actions), sync.step(actions)
-        for name, a, b in zip(("obs", "rew", "term", "trunc", "info"), out_v, out_s):
+        for name, a, b in zip(("obs", "rew", "term", "trunc", "info"), out_v, out_s, strict=True):
             assert_same(a, b, f"step {t} {name}")
         finished += int(out_v[2].sum() + out_v[3].sum())
     assert finished >= 2 * n
@@ -214,9 +218,11 @@ def test_batch_record_equals_episode_record():
 
 def test_next_step_autoreset():
     n = 3
-    envs = make_vec(n, max_time=0.2, dispersion_scale=0.0)  # truncation after 5 cycles, no dispersion
+    envs = make_vec(
+        n, max_time=0.2, dispersion_scale=0.0
+    )  # truncation after 5 cycles, no dispersion
     first, _ = envs.reset(seed=0)
-    for step in range(5):
+    for _ in range(5):
         obs, rew, term, trunc, info = envs.step(np.ones((n, 1), np.float32))
     assert trunc.all() and not term.any()
     assert info["_touchdown_time"].all() and np.isnan(info["touchdown_time"]).all()
@@ -329,7 +335,9 @@ def test_render_env_zero():
     envs = make_vec(2, render_mode="rgb_array")
     envs.reset(seed=0)
     frame = envs.render()
-    assert isinstance(frame, np.ndarray) and frame.shape == (480, 360, 3) and frame.dtype == np.uint8
+    assert (
+        isinstance(frame, np.ndarray) and frame.shape == (480, 360, 3) and frame.dtype == np.uint8
+    )
     envs.close()
 
 
@@ -355,7 +363,7 @@ def test_sb3_adapter_matches_dummy_vec_env():
         np.testing.assert_array_equal(rew, rew_d)
         np.testing.assert_array_equal(done, done_d)
         assert obs.dtype == np.float32 and rew.dtype == np.float32 and done.dtype == np.bool_
-        for info, info_d in zip(infos, infos_d):
+        for info, info_d in zip(infos, infos_d, strict=True):
             assert info.keys() == info_d.keys()
             for key, value in info.items():
                 if key == "episode":
@@ -411,6 +419,7 @@ def test_sb3_adapter_attribute_api():
     venv.close()
 
 
+@pytest.mark.slow
 def test_sb3_ppo_trains_saves_reloads(tmp_path):
     torch = pytest.importorskip("torch")
     from stable_baselines3 import PPO
@@ -440,7 +449,9 @@ def test_sb3_ppo_trains_saves_reloads(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no "not wrapped with a Monitor" warning
         rewards, lengths = evaluate_policy(
-            loaded, SoftLandingVecEnv(4, seed=2, max_time=1.0), n_eval_episodes=4,
+            loaded,
+            SoftLandingVecEnv(4, seed=2, max_time=1.0),
+            n_eval_episodes=4,
             return_episode_rewards=True,
         )
     assert lengths == [25] * 4 and all(np.isfinite(rewards))
@@ -476,8 +487,9 @@ def reference_reset(stage, max_ignitions, rng, sigma, scenario=None):
 
     state = np.zeros(tr.N_STATE)
     params = np.zeros(tr.N_PARAMS)
-    cfg = stage.replace(max_ignitions=max_ignitions, fuel_penalty=0.0, soft_landing_bonus=0.0,
-                        impact_penalty=0.0).kernel_vector()
+    cfg = stage.replace(
+        max_ignitions=max_ignitions, fuel_penalty=0.0, soft_landing_bonus=0.0, impact_penalty=0.0
+    ).kernel_vector()
     initial_rows(cfg, scenario, state, params)
     return state, params, scenario
 
@@ -492,13 +504,16 @@ def test_batched_reset_equals_single_env_reset():
 
     # A seed whose first draws include one beyond 4 sigma (the redraw path).
     truncated_seed = next(
-        s for s in range(200_000)
+        s
+        for s in range(200_000)
         if (np.abs(seeding.np_random(s)[0].standard_normal(5)) > TRUNCATION_SIGMAS).any()
     )
     n = 12
     kwargs = {"dispersion_scale": 3.0, "max_ignitions": 2, "stage": {"initial_speed": 150}}
     batch = StageBatch(n, **kwargs)
-    batch.set_attr("sigma", {"mass": 0.0, "speed": 0.01, "cx": 0.0, "density": 0.02, "beta": 0.0}, 3)
+    batch.set_attr(
+        "sigma", {"mass": 0.0, "speed": 0.01, "cx": 0.0, "density": 0.02, "beta": 0.0}, 3
+    )
     batch.set_attr("sigma", dict.fromkeys(SCENARIO_KEYS, 0.0), 5)
     seeds = [truncated_seed] + list(range(100, 100 + n - 1))
     fixed = [None] * n
@@ -532,7 +547,12 @@ def test_step_rows_equals_single_env_kernels():
     """The inlined kernel (and its threaded copy) == the single env's env_step and observe called
     row by row, bit for bit, through ignitions, stops, burnouts, touchdowns and truncations."""
     n = 64
-    kwargs = {"max_ignitions": 3, "max_time": 10.0, "stage": {"dry_mass": 18550.0}, "dispersion_scale": 3.0}
+    kwargs = {
+        "max_ignitions": 3,
+        "max_time": 10.0,
+        "stage": {"dry_mass": 18550.0},
+        "dispersion_scale": 3.0,
+    }
     batch = StageBatch(n, **kwargs)
     batch.reset_rows(range(n), seeds=list(range(n)))
     rng = np.random.default_rng(0)
@@ -554,16 +574,18 @@ def test_step_rows_equals_single_env_kernels():
         actions[1::3] = 1.0
         actions[2::3] = -1.0
         outs = []
-        for kernel, state in zip(kernels, states):
+        for kernel, state in zip(kernels, states, strict=True):
             out = (
-                np.empty((n, tr.N_OBS), np.float32), np.empty(n), np.empty(n, np.bool_),
+                np.empty((n, tr.N_OBS), np.float32),
+                np.empty(n),
+                np.empty(n, np.bool_),
                 np.empty(n, np.bool_),
             )
             kernel(state, batch.physical, batch.cfg, actions, all_rows, *out)
             outs.append(out)
-        for out, state in zip(outs[1:], states[1:]):
+        for out, state in zip(outs[1:], states[1:], strict=True):
             assert_bits_equal(state, states[0], f"step {t}")
-            for a, b in zip(out, outs[0]):
+            for a, b in zip(out, outs[0], strict=True):
                 assert_bits_equal(a, b, f"step {t}")
         finished += int(outs[0][2].sum() + outs[0][3].sum())
     assert finished > 0
@@ -581,7 +603,9 @@ def test_parallel_step_equals_serial(front, monkeypatch):
     import softland_env.batch as batch_module
     from softland_env.sb3_vec import SoftLandingVecEnv
 
-    monkeypatch.setattr(batch_module, "PARALLEL_MIN_ENVS", 1)  # auto picks threads at a test-sized N
+    monkeypatch.setattr(
+        batch_module, "PARALLEL_MIN_ENVS", 1
+    )  # auto picks threads at a test-sized N
     n, kwargs = 37, {"max_time": 3.0, "max_ignitions": 2, "dispersion_scale": 2.0}
     envs = {}
     for parallel in (False, True, None):
@@ -591,10 +615,11 @@ def test_parallel_step_equals_serial(front, monkeypatch):
             envs[parallel] = SoftLandingVecEnv(n, seed=11, parallel=parallel, **kwargs)
     assert not envs[False].batch.parallel and envs[True].batch.parallel
     assert envs[None].batch.parallel == batch_module.use_parallel(n)
+
     def same(a: Any, b: Any, path: str) -> None:
         if isinstance(a, (tuple, list)):
             assert type(a) is type(b) and len(a) == len(b), path
-            for k, (x, y) in enumerate(zip(a, b)):
+            for k, (x, y) in enumerate(zip(a, b, strict=True)):
                 same(x, y, f"{path}[{k}]")
         else:
             assert_same(a, b, path)
@@ -667,8 +692,12 @@ def test_masked_step_leaves_inactive_rows_alone():
     for _ in range(50):
         actions = rng.uniform(-1, 1, n)
         frozen = masked.state[~active].copy()
-        out = (np.full((n, tr.N_OBS), 7, np.float32), np.full(n, 7.0), np.zeros(n, np.bool_),
-               np.zeros(n, np.bool_))
+        out = (
+            np.full((n, tr.N_OBS), 7, np.float32),
+            np.full(n, 7.0),
+            np.zeros(n, np.bool_),
+            np.zeros(n, np.bool_),
+        )
         masked.step(actions, *out, active=active)
         ref = full.step_fresh(actions)
         assert_bits_equal(masked.state[~active], frozen)

@@ -1,8 +1,10 @@
-"""Robustness: determinism, bad input, atomic files, resumable training, pickling and worker
-processes, and the physics at the edges of the envelope. See docs/robustness.md.
+"""Robustness of the env and the harness: determinism, bad input, atomic files, pickling and
+worker processes, and the physics at the edges of the envelope. See docs/robustness.md.
 
-The property tests over arbitrary actions and scenarios are in tests/test_properties.py; the
-single-vs-vector equivalence is in tests/test_vector.py.
+The same for the application (the CLI, the leaderboard) is in tests/app/test_app_robustness.py;
+the interrupted training run in tests/agents/test_agents_resume.py; the property tests over
+arbitrary actions and scenarios in tests/softland_env/test_properties.py; the single-vs-vector
+equivalence in tests/softland_env/test_vector.py.
 """
 
 from __future__ import annotations
@@ -10,47 +12,32 @@ from __future__ import annotations
 import copy
 import itertools
 import json
-import os
 import pickle
-import re
-import signal
-import subprocess
-import sys
-import time
-import zipfile
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from reference import reference_episode
 
 import softland_env  # noqa: F401 - registers SoftLanding-v0
 from baselines.guidance import GuidancePolicy
+from reference import reference_episode
 from softland_env import transition as tr
-from softland.cli import main
 from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, TRUNCATION_SIGMAS
 from softland_env.env import SoftLandingEnv
 from softland_env.harness import EvaluationResult, evaluate, make_scenarios
 from softland_env.io import atomic_write
 
-ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "SoftLanding-v0"
-LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json",
-                     "leaderboard_cdf.png", "fuel_vs_soft.png", "leaderboard_hard_cdf.png",
-                     "fuel_vs_soft_hard.png")
 #: Every combination of +-4 sigma on the five variables (32 scenarios).
-CORNERS = np.array([
-    [sign * TRUNCATION_SIGMAS * STUDY_DISPERSION[k] for sign, k in zip(signs, SCENARIO_KEYS)]
-    for signs in itertools.product((-1.0, 1.0), repeat=5)
-])
-
-
-def _cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    """The CLI in a fresh interpreter (its own hash seed), as a user runs it."""
-    env = {**os.environ, "PYTHONHASHSEED": "12345", "OMP_NUM_THREADS": "1"}
-    return subprocess.run([sys.executable, "-m", "softland.cli", *args], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+CORNERS = np.array(
+    [
+        [
+            sign * TRUNCATION_SIGMAS * STUDY_DISPERSION[k]
+            for sign, k in zip(signs, SCENARIO_KEYS, strict=False)
+        ]
+        for signs in itertools.product((-1.0, 1.0), repeat=5)
+    ]
+)
 
 
 def _continue(env, actions):
@@ -98,7 +85,7 @@ def test_harness_records_equal_the_gymnasium_env():
     for i, row in enumerate(sc):
         env = gym.make(ENV_ID)
         policy = GuidancePolicy()
-        obs, _ = env.reset(options={"scenario": dict(zip(SCENARIO_KEYS, row))})
+        obs, _ = env.reset(options={"scenario": dict(zip(SCENARIO_KEYS, row, strict=True))})
         memory = None
         while True:
             action, memory = policy.predict(obs, state=memory)
@@ -109,50 +96,22 @@ def test_harness_records_equal_the_gymnasium_env():
             assert info[key] == records[key][i], (i, key)
 
 
-def test_cli_summary_identical_in_a_fresh_process(capsys):
-    args = ["evaluate", "--policy", "guidance", "--episodes", "40", "--dispersion-scale", "2",
-            "--json", "--no-progress"]
-    assert main(args) == 0
-    here = json.loads(capsys.readouterr().out)
-    proc = _cli(*args)
-    assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout) == here
-
-
-@pytest.fixture(scope="module")
-def leaderboard_runs(tmp_path_factory):
-    """The same leaderboard command run twice, each in its own folder (same relative --output-dir,
-    since the command line is written into leaderboard.md)."""
-    dirs = []
-    cwd = os.getcwd()
-    for name in ("first", "second"):
-        d = tmp_path_factory.mktemp(name)
-        os.chdir(d)
-        try:
-            assert main(["leaderboard", "--episodes", "30", "--no-agents", "--no-progress",
-                         "--output-dir", "out"]) == 0
-        finally:
-            os.chdir(cwd)
-        dirs.append(d / "out")
-    return dirs
-
-
-def test_leaderboard_files_bit_for_bit(leaderboard_runs, capsys):
-    first, second = leaderboard_runs
-    capsys.readouterr()
-    for name in LEADERBOARD_FILES:  # PNGs too: matplotlib's Agg PNGs carry no timestamp
-        a, b = (first / name).read_bytes(), (second / name).read_bytes()
-        assert len(a) > 0 and a == b, name
-    assert sorted(p.name for p in first.iterdir()) == sorted(LEADERBOARD_FILES)  # no stray temps
-
-
 # -- bad input: a clear error naming what is wrong, and no partial output --------------------------
 
 
 @pytest.mark.parametrize(
     "action",
-    [np.array([np.nan], np.float32), np.array([-np.inf]), np.zeros(0), np.zeros((1, 1)),
-     np.zeros((2, 1)), "full", None, [0.1, 0.2], {"throttle": 1.0}],
+    [
+        np.array([np.nan], np.float32),
+        np.array([-np.inf]),
+        np.zeros(0),
+        np.zeros((1, 1)),
+        np.zeros((2, 1)),
+        "full",
+        None,
+        [0.1, 0.2],
+        {"throttle": 1.0},
+    ],
     ids=["nan", "-inf", "empty", "(1,1)", "(2,1)", "str", "None", "list2", "dict"],
 )
 def test_bad_actions_through_gym_make(action):
@@ -168,12 +127,14 @@ def test_bad_actions_through_gym_make(action):
 
 @pytest.mark.parametrize(
     "options,match",
-    [({"scenario": {"mass": float("nan")}}, r"scenario\['mass'\]"),
-     ({"scenario": {"beta": -1.0}}, r"scenario\['beta'\]"),
-     ({"scenario": {"cx": "big"}}, r"scenario\['cx'\].*number"),
-     ({"scenario": ["mass", 0.01]}, "mapping"),
-     ({"scenario": {"Mass": 0.01}}, "unknown key.*Mass"),
-     ({"scenarios": [{}]}, "unknown key.*scenarios")],
+    [
+        ({"scenario": {"mass": float("nan")}}, r"scenario\['mass'\]"),
+        ({"scenario": {"beta": -1.0}}, r"scenario\['beta'\]"),
+        ({"scenario": {"cx": "big"}}, r"scenario\['cx'\].*number"),
+        ({"scenario": ["mass", 0.01]}, "mapping"),
+        ({"scenario": {"Mass": 0.01}}, "unknown key.*Mass"),
+        ({"scenarios": [{}]}, "unknown key.*scenarios"),
+    ],
 )
 def test_bad_reset_options_name_the_problem(options, match):
     env = SoftLandingEnv()
@@ -204,163 +165,7 @@ def test_harness_rejects_misshapen_scenarios_and_actions():
         evaluate(guidance, np.array([[0.0, np.nan, 0.0, 0.0, 0.0]]))
 
 
-def test_cli_unknown_policy_in_a_subprocess(tmp_path):
-    out = tmp_path / "out"
-    proc = _cli("evaluate", "--policy", "hoverslam9000", "--episodes", "5", "--output", str(out))
-    assert proc.returncode == 2
-    assert "unknown policy 'hoverslam9000'" in proc.stderr
-    assert "Traceback" not in proc.stderr and proc.stdout == ""
-    assert not out.exists()
-
-
-@pytest.mark.parametrize(
-    "content,match",
-    [('[{"mass": 0.01}, {"masss": 0.01}]', r"unknown key.*masss"),
-     ('{"mass": 0.01}', "non-empty JSON list"),
-     ("[]", "non-empty JSON list"),
-     ('[{"mass": NaN}]', r"scenario\['mass'\] must be finite"),
-     ('[{"speed": -1.5}]', r"scenario\['speed'\]"),
-     ('[{"cx": "x"}]', r"scenario\['cx'\] must be a number"),
-     ('[[0.1, 0.2]]', "mapping"),
-     ('[{"mass": 0.01}', "not valid JSON")],
-)
-def test_bad_scenario_file_writes_nothing(tmp_path, capsys, content, match):
-    path = tmp_path / "scenarios.json"
-    path.write_text(content)
-    out = tmp_path / "out"
-    assert main(["evaluate", "--policy", "lqr", "--scenario-file", str(path), "--output", str(out),
-                 "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert str(path) in err and "Traceback" not in err
-    assert re.search(match, err), err
-    assert not out.exists()
-
-
-def test_cli_argument_errors(tmp_path, capsys):
-    a_file = tmp_path / "a_file"
-    a_file.write_text("not a folder")
-    cases = [
-        (["evaluate", "--policy", "lqr", "--episodes", "0"], "--episodes"),
-        (["evaluate", "--policy", "lqr", "--seed", "-3"], "--seed"),
-        (["evaluate", "--policy", "lqr", "--dispersion-scale", "nan"], "dispersion_scale"),
-        (["evaluate", "--policy", "lqr", "--dispersion-scale", "-1"], "dispersion_scale"),
-        (["evaluate", "--policy", "lqr", "--episodes", "5", "--output", str(a_file)], "--output"),
-        (["evaluate", "--policy", "lqr", "--episodes", "5", "--output", str(a_file / "sub")],
-         "is a file"),
-        (["leaderboard", "--episodes", "5", "--no-agents", "--no-progress", "--output-dir",
-          str(a_file)], "--output-dir"),
-        (["leaderboard", "--policy", str(tmp_path / "nope.zip"), "--output-dir",
-          str(tmp_path / "lb")], "no such file"),
-        (["reproduce", "--episodes", "5", "--figures-dir", str(a_file)], "--figures-dir"),
-    ]
-    for argv, needle in cases:
-        t0 = time.perf_counter()
-        assert main(argv) == 2, argv
-        err = capsys.readouterr().err
-        assert needle in err and "Traceback" not in err, (argv, err)
-        assert time.perf_counter() - t0 < 5.0, f"{argv}: the error came after the work"
-    assert a_file.read_text() == "not a folder" and not (tmp_path / "lb").exists()
-
-
-@pytest.fixture(scope="module")
-def model_files(tmp_path_factory):
-    """A real (untrained) PPO zip and an A2C zip, saved by SB3."""
-    pytest.importorskip("agents")
-    torch = pytest.importorskip("torch")
-    from stable_baselines3 import A2C, PPO
-
-    torch.set_num_threads(1)
-    d = tmp_path_factory.mktemp("models")
-    kwargs = {"policy_kwargs": {"net_arch": [8]}, "device": "cpu", "seed": 0}
-    PPO("MlpPolicy", SoftLandingEnv(), n_steps=64, batch_size=64, **kwargs).save(d / "ppo.zip")
-    A2C("MlpPolicy", SoftLandingEnv(), **kwargs).save(d / "a2c.zip")
-    return d
-
-
-def test_model_files_missing_truncated_foreign(model_files, tmp_path, capsys):
-    import agents
-    from softland.registry import make_policy
-
-    good = model_files / "ppo.zip"
-    assert agents.detect_algo(good) == "ppo"
-    make_policy(str(good))  # the real file loads
-    data = good.read_bytes()
-    truncated = tmp_path / "truncated.zip"
-    truncated.write_bytes(data[: len(data) // 3])
-    garbage = tmp_path / "garbage.zip"
-    garbage.write_bytes(b"PK\x03\x04 not really a zip")
-    mid = len(data) // 2  # a damaged member (SB3 stores them uncompressed: the CRC catches it)
-    flipped = bytearray(data)
-    flipped[mid : mid + 16] = bytes(b ^ 0xFF for b in data[mid : mid + 16])
-    corrupt = tmp_path / "corrupt.zip"
-    corrupt.write_bytes(bytes(flipped))
-    other_zip = tmp_path / "other.zip"
-    with zipfile.ZipFile(other_zip, "w") as z:
-        z.writestr("readme.txt", "hello")
-    cases = [
-        (tmp_path / "missing.zip", "does not exist"),
-        (truncated, "truncated or corrupt"),
-        (garbage, "truncated or corrupt"),
-        (corrupt, "corrupt"),
-        (other_zip, "Stable-Baselines3 model"),
-        (model_files / "a2c.zip", "unsupported model"),
-    ]
-    for path, needle in cases:
-        with pytest.raises(ValueError, match=needle) as exc:
-            make_policy(str(path))
-        assert str(path) in str(exc.value)
-        out = tmp_path / f"out_{path.stem}"
-        assert main(["evaluate", "--policy", str(path), "--episodes", "3", "--output", str(out),
-                     "--no-progress"]) == 2
-        err = capsys.readouterr().err
-        assert needle in err and "Traceback" not in err, err
-        assert not out.exists()
-    with pytest.raises(ValueError, match="holds a PPO model, not SAC"):
-        agents.load(good, algo="sac")
-    assert truncated.read_bytes() == data[: len(data) // 3]  # inputs are never touched
-
-
-# -- atomic files -----------------------------------------------------------------------------------
-
-
-def _fake_entries(p_soft):
-    from softland_env.harness import summarize
-    from softland.leaderboard import Entry
-
-    speeds = np.array([0.5, 1.0, 3.0, 9.0])
-    s = summarize(speeds, np.full(4, 1700.0), np.full(4, 1690.0))
-    s.update(p_soft_2=p_soft)
-    return [Entry("fake", "baseline", None, results={1.0: s}, landing_speeds={1.0: speeds})]
-
-
-@pytest.mark.parametrize("crash", [RuntimeError("disk on fire"), KeyboardInterrupt()],
-                         ids=["error", "ctrl-c"])
-def test_crash_mid_write_keeps_the_previous_leaderboard(leaderboard_runs, tmp_path, monkeypatch,
-                                                        crash):
-    from softland import leaderboard
-
-    out = tmp_path / "out"
-    out.mkdir()
-    for name in LEADERBOARD_FILES:
-        (out / name).write_bytes((leaderboard_runs[0] / name).read_bytes())
-    before = (out / "leaderboard.json").read_bytes()
-    real_dump = json.dump
-
-    def dump_then_crash(obj, f, **kwargs):
-        f.write('{"fake": {"1.0": {"p_soft_2": ')  # half a file reaches the temp file...
-        f.flush()
-        raise crash  # ...then the process dies
-
-    monkeypatch.setattr(json, "dump", dump_then_crash)
-    with pytest.raises(type(crash)):
-        leaderboard.write_outputs({"SoftLanding-v0": _fake_entries(0.123)}, (1.0,), out, 4,
-                                  "softland leaderboard")
-    monkeypatch.setattr(json, "dump", real_dump)
-    assert (out / "leaderboard.json").read_bytes() == before
-    json.loads(before)  # still a complete file
-    assert sorted(p.name for p in out.iterdir()) == sorted(LEADERBOARD_FILES), "temp file left"
-    # the files written before the crash were replaced whole
-    assert "| 1 | fake |" in (out / "leaderboard.md").read_text()
+# -- atomic files ----------------------------------------------------------------------------------
 
 
 def test_crash_mid_csv_keeps_the_previous_evaluation(tmp_path, monkeypatch):
@@ -391,82 +196,21 @@ def test_crash_mid_csv_keeps_the_previous_evaluation(tmp_path, monkeypatch):
     assert not target.exists() and len(list(tmp_path.iterdir())) == 2
 
 
-# -- an interrupted training run resumes from its checkpoint ----------------------------------------
-
-TRAIN_CONFIG = """\
-SoftLanding-v0:
-  n_envs: 2
-  n_timesteps: 2048
-  policy: MlpPolicy
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 1
-  policy_kwargs: {net_arch: [16]}
-  env_kwargs:
-    max_time: 4.0
-"""
-
-
-def _complete_zip(path: Path) -> bool:
-    try:
-        with zipfile.ZipFile(path) as z:
-            return "policy.pth" in z.namelist() and z.testzip() is None
-    except (zipfile.BadZipFile, OSError, EOFError):
-        return False
-
-
-def test_interrupted_training_resumes_to_the_same_total(tmp_path):
-    pytest.importorskip("agents.train")
-    total = 2048  # a whole number of rollouts (2 envs x 64 steps) and of checkpoints
-    config = tmp_path / "ppo_tiny.yml"
-    config.write_text(TRAIN_CONFIG)
-    run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "agents.train", "--algo", "ppo", "--config", str(config),
-           "--total-timesteps", str(total), "--output-dir", str(run), "--eval-freq", "0",
-           "--checkpoint-freq", "512", "--no-progress"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    first = run / "checkpoints" / "rl_model_512_steps.zip"
-    deadline = time.monotonic() + 90
-    try:
-        while not _complete_zip(first):
-            assert proc.poll() is None, f"ended before its first checkpoint: {proc.communicate()}"
-            assert time.monotonic() < deadline, "no checkpoint within 90 s"
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)  # Ctrl-C
-        _out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode != 0 and "KeyboardInterrupt" in err
-    assert not (run / "final_model.zip").exists() and not (run / "run.json").exists()
-
-    resumed = subprocess.run(cmd + ["--resume"], cwd=ROOT, env=env, capture_output=True, text=True,
-                             timeout=120)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    line = next(x for x in resumed.stderr.splitlines() if x.startswith("resuming from"))
-    start = int(line.rsplit(" at ", 1)[1].split()[0])
-    assert 512 <= start < total, line
-    info = json.loads((run / "run.json").read_text())
-    assert info["resumed"] is True
-    assert info["num_timesteps"] == info["total_timesteps"] == total
-    assert _complete_zip(run / "final_model.zip")
-    with zipfile.ZipFile(run / "final_model.zip") as z:
-        assert json.loads(z.read("data"))["num_timesteps"] == total
-
-
-# -- pickling, copies, worker processes -------------------------------------------------------------
+# -- pickling, copies, worker processes ------------------------------------------------------------
 
 
 def _actions(n, seed=0):
     return np.random.default_rng(seed).uniform(-1.0, 1.0, n)
 
 
-@pytest.mark.parametrize("make", [lambda: gym.make(ENV_ID, max_ignitions=2),
-                                  lambda: SoftLandingEnv(max_ignitions=2, render_mode="rgb_array")],
-                         ids=["gym.make", "raw+render"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: gym.make(ENV_ID, max_ignitions=2),
+        lambda: SoftLandingEnv(max_ignitions=2, render_mode="rgb_array"),
+    ],
+    ids=["gym.make", "raw+render"],
+)
 def test_pickle_and_deepcopy_mid_episode_continue_identically(make):
     env = make()
     env.reset(seed=5)
@@ -501,15 +245,21 @@ def test_vector_envs_pickle_and_copy():
 
 
 def test_sb3_subproc_vec_env_matches_dummy():
+    import multiprocessing as mp
+
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    import multiprocessing as mp
-
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
     kwargs = {"max_time": 3.0, "max_ignitions": 2}
-    sub = make_vec_env(ENV_ID, n_envs=2, seed=4, env_kwargs=kwargs, vec_env_cls=SubprocVecEnv,
-                       vec_env_kwargs={"start_method": method})
+    sub = make_vec_env(
+        ENV_ID,
+        n_envs=2,
+        seed=4,
+        env_kwargs=kwargs,
+        vec_env_cls=SubprocVecEnv,
+        vec_env_kwargs={"start_method": method},
+    )
     dummy = make_vec_env(ENV_ID, n_envs=2, seed=4, env_kwargs=kwargs, vec_env_cls=DummyVecEnv)
     try:
         np.testing.assert_array_equal(sub.reset(), dummy.reset())
@@ -521,11 +271,12 @@ def test_sb3_subproc_vec_env_matches_dummy():
             # DummyVecEnv keeps rewards in a float32 buffer, SubprocVecEnv stacks the floats
             np.testing.assert_array_equal(r1.astype(np.float32), r2)
             np.testing.assert_array_equal(d1, d2)
-            for x, y in zip(i1, i2):
+            for x, y in zip(i1, i2, strict=True):
                 if "terminal_observation" in y:
                     ends += 1
-                    np.testing.assert_array_equal(x["terminal_observation"],
-                                                  y["terminal_observation"])
+                    np.testing.assert_array_equal(
+                        x["terminal_observation"], y["terminal_observation"]
+                    )
                     np.testing.assert_equal(x["landing_speed"], y["landing_speed"])
                     assert x["episode"]["r"] == y["episode"]["r"]
         assert ends >= 4
@@ -535,18 +286,30 @@ def test_sb3_subproc_vec_env_matches_dummy():
         dummy.close()
 
 
-# -- physics at the edges ---------------------------------------------------------------------------
+# -- physics at the edges --------------------------------------------------------------------------
 
 
 def _reference(env, flows):
     p = env._physical
-    return reference_episode(flows, env.stage.initial_altitude, p[tr.P_INITIAL_SPEED],
-                             p[tr.P_INITIAL_MASS], p[tr.P_EXHAUST_VELOCITY], p[tr.P_DRAG_AREA])
+    return reference_episode(
+        flows,
+        env.stage.initial_altitude,
+        p[tr.P_INITIAL_SPEED],
+        p[tr.P_INITIAL_MASS],
+        p[tr.P_EXHAUST_VELOCITY],
+        p[tr.P_DRAG_AREA],
+    )
 
 
-@pytest.mark.parametrize("scenario", [{}, dict(zip(SCENARIO_KEYS, CORNERS[0])),
-                                      dict(zip(SCENARIO_KEYS, CORNERS[-1]))],
-                         ids=["nominal", "all-4sigma", "all+4sigma"])
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        {},
+        dict(zip(SCENARIO_KEYS, CORNERS[0], strict=False)),
+        dict(zip(SCENARIO_KEYS, CORNERS[-1], strict=False)),
+    ],
+    ids=["nominal", "all-4sigma", "all+4sigma"],
+)
 def test_engine_never_lit_lands_at_the_free_fall_speed(scenario):
     env = SoftLandingEnv()
     obs, terminated, info = _fly_constant(env, -1.0, scenario)
@@ -560,8 +323,9 @@ def test_engine_never_lit_lands_at_the_free_fall_speed(scenario):
     assert obs[5] == 1.0  # the ignition was never used
 
 
-@pytest.mark.parametrize("scenario", [{}, dict(zip(SCENARIO_KEYS, CORNERS[5]))],
-                         ids=["nominal", "corner"])
+@pytest.mark.parametrize(
+    "scenario", [{}, dict(zip(SCENARIO_KEYS, CORNERS[5], strict=False))], ids=["nominal", "corner"]
+)
 def test_engine_lit_at_2000_m_stops_high_then_falls_hard(scenario):
     env = SoftLandingEnv()
     obs, terminated, info = _fly_constant(env, 1.0, scenario)  # full throttle from the first cycle

@@ -15,13 +15,13 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from softland_env import transition as tr
+from softland_env.batch import check_action_value
 from softland_env.config import (
     SCENARIO_KEYS,
     STUDY_DISPERSION,
     TRUNCATION_SIGMAS,
     validate_scenario,
 )
-from softland_env.batch import check_action_value
 from softland_env.env import SoftLandingEnv
 
 MAX_FLOW = 325.0  # kg/s at 100 % throttle
@@ -135,7 +135,7 @@ def test_episode_invariants(scenario, max_ignitions, schedule, max_time):
 
 junk_values = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
-    st.integers(-10**6, 10**6),
+    st.integers(-(10**6), 10**6),
     st.text(max_size=5),
     st.none(),
     st.booleans(),
@@ -144,8 +144,11 @@ junk_values = st.one_of(
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
-@given(st.dictionaries(st.one_of(st.sampled_from(SCENARIO_KEYS), st.text(max_size=6)), junk_values,
-                       max_size=6))
+@given(
+    st.dictionaries(
+        st.one_of(st.sampled_from(SCENARIO_KEYS), st.text(max_size=6)), junk_values, max_size=6
+    )
+)
 def test_scenario_validation_accepts_or_names_the_problem(scenario):
     """validate_scenario either returns a complete, finite scenario or raises ValueError naming
     the offending key; nothing else gets through (no TypeError, no NaN)."""
@@ -168,8 +171,11 @@ actions = st.one_of(
         dtype=st.sampled_from([np.float32, np.float64, np.int64]),
         shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=3),
     ),
-    hnp.arrays(np.float64, st.sampled_from([(), (1,), (2,), (1, 1)]),
-               elements=st.floats(allow_nan=True, allow_infinity=True)),
+    hnp.arrays(
+        np.float64,
+        st.sampled_from([(), (1,), (2,), (1, 1)]),
+        elements=st.floats(allow_nan=True, allow_infinity=True),
+    ),
     junk_values,
 )
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from reference import reference_episode
 
+from reference import reference_episode
 from softland_env import transition as tr
 from softland_env.env import SoftLandingEnv
 from softland_env.physics import EV_LEVEL, EV_STOP, advance, air_density
@@ -30,13 +30,19 @@ def _fly(env, scenario, ign_cycle, action):
 
 
 @pytest.mark.parametrize("ign_cycle,action", SEQUENCES)
-@pytest.mark.parametrize("scenario", [{}, {"mass": 0.04, "speed": -0.03, "cx": 0.05, "density": -0.02, "beta": 0.01}])
+@pytest.mark.parametrize(
+    "scenario", [{}, {"mass": 0.04, "speed": -0.03, "cx": 0.05, "density": -0.02, "beta": 0.01}]
+)
 def test_matches_solve_ivp(ign_cycle, action, scenario):
     env = SoftLandingEnv()
     flows, info = _fly(env, scenario, ign_cycle, action)
     p = env._physical
     vk, fuel, t, stopped = reference_episode(
-        flows, 2000.0, p[tr.P_INITIAL_SPEED], p[tr.P_INITIAL_MASS], p[tr.P_EXHAUST_VELOCITY],
+        flows,
+        2000.0,
+        p[tr.P_INITIAL_SPEED],
+        p[tr.P_INITIAL_MASS],
+        p[tr.P_EXHAUST_VELOCITY],
         p[tr.P_DRAG_AREA],
     )
     assert abs(info["landing_speed"] - vk) < 0.05
@@ -69,29 +75,33 @@ def test_drag_opposes_motion():
 def test_touchdown_inside_a_stopping_cycle_is_found():
     # A stage 0.5 mm up at 0.25 m/s under full thrust touches the ground before its speed reaches
     # 0 (stopping takes 0.8 mm), although the thrust would have it 2 cm up by the cycle's end.
-    h, v, m, flow, elapsed, ev, stop = advance(0.0005, 0.25, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81,
-                                         15000.0, 0.0, 1)
+    h, v, m, flow, elapsed, ev, stop = advance(
+        0.0005, 0.25, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81, 15000.0, 0.0, 1
+    )
     assert ev & EV_LEVEL
     assert h == 0.0 and 0.0 <= v < 0.25 and 0 < elapsed < 0.04
     assert v == pytest.approx(np.sqrt(0.25**2 - 2 * (2766 * 325 / 18500 - 9.81) * 0.0005), rel=1e-3)
 
 
 def test_stop_then_free_fall_in_same_cycle():
-    h, v, m, flow, elapsed, ev, stop = advance(50.0, 0.3, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81,
-                                         15000.0, 0.0, 1)
+    h, v, m, flow, elapsed, ev, stop = advance(
+        50.0, 0.3, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81, 15000.0, 0.0, 1
+    )
     assert ev & EV_STOP and not ev & EV_LEVEL
     assert flow == 0.0 and v > 0 and elapsed == pytest.approx(0.04)
 
 
 def test_engine_lit_while_stopped_shuts_down_at_once():
-    h, v, m, flow, elapsed, ev, stop = advance(100.0, 0.0, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81,
-                                         15000.0, 0.0, 1)
+    h, v, m, flow, elapsed, ev, stop = advance(
+        100.0, 0.0, 18500.0, 325.0, 0.04, 2766.0, 4.3, 9.81, 15000.0, 0.0, 1
+    )
     assert ev & EV_STOP and flow == 0.0 and m == 18500.0 and v > 0
 
 
 def test_burnout_is_exact():
-    h, v, m, flow, elapsed, ev, stop = advance(1000.0, 100.0, 15005.0, 325.0, 0.04, 2766.0, 4.3, 9.81,
-                                         15000.0, 0.0, 1)
+    h, v, m, flow, elapsed, ev, stop = advance(
+        1000.0, 100.0, 15005.0, 325.0, 0.04, 2766.0, 4.3, 9.81, 15000.0, 0.0, 1
+    )
     assert m == 15000.0 and flow == 0.0
 
 
@@ -123,8 +133,9 @@ def test_plain_python_path_gives_the_same_episode():
     out = {}
     for flag in ("1", "0"):
         env = dict(os.environ, SOFTLAND_DISABLE_NUMBA=flag)
-        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                             check=True)
+        res = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
         out[flag] = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["1"][0] is False
     np.testing.assert_allclose(out["1"][1:], out["0"][1:], rtol=1e-12, atol=1e-9)

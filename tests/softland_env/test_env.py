@@ -61,15 +61,29 @@ def test_dispersion_draws_match_the_study():
     env0 = SoftLandingEnv(dispersion_scale=0.0)
     assert all(v == 0.0 for v in env0.reset(seed=1)[1]["scenario"].values())
     env2 = SoftLandingEnv(dispersion={"beta": 0.0}, dispersion_scale=2.0)
-    assert env2.sigma == {"mass": 0.025, "speed": 0.025, "cx": 0.025, "density": 0.025, "beta": 0.0,
-                          "ignition_delay": 0.0, "engine_time_constant": 0.0}
+    assert env2.sigma == {
+        "mass": 0.025,
+        "speed": 0.025,
+        "cx": 0.025,
+        "density": 0.025,
+        "beta": 0.0,
+        "ignition_delay": 0.0,
+        "engine_time_constant": 0.0,
+    }
 
 
 def test_explicit_scenario():
     env = SoftLandingEnv()
     obs, info = env.reset(options={"scenario": {"mass": -0.05, "speed": 0.05}})
-    assert info["scenario"] == {"mass": -0.05, "speed": 0.05, "cx": 0.0, "density": 0.0, "beta": 0.0,
-                                "ignition_delay": 0.0, "engine_time_constant": 0.0}
+    assert info["scenario"] == {
+        "mass": -0.05,
+        "speed": 0.05,
+        "cx": 0.0,
+        "density": 0.0,
+        "beta": 0.0,
+        "ignition_delay": 0.0,
+        "engine_time_constant": 0.0,
+    }
     assert env.state_vector[2] == pytest.approx(19000.0)
     assert obs[1] * 200 == pytest.approx(168.0, rel=1e-6)
     with pytest.raises(ValueError, match="unknown key"):
@@ -158,8 +172,16 @@ def test_last_info_and_observation_space():
         if te or tr:
             break
     assert te and not tr
-    for key in ("landing_speed", "fuel_used", "touchdown_time", "is_success", "scenario",
-                "engine_stopped_above_ground", "ignition_altitude", "burn_time"):
+    for key in (
+        "landing_speed",
+        "fuel_used",
+        "touchdown_time",
+        "is_success",
+        "scenario",
+        "engine_stopped_above_ground",
+        "ignition_altitude",
+        "burn_time",
+    ):
         assert key in info
     assert info["landing_speed"] >= 0 and info["fuel_used"] > 0
     with pytest.raises(RuntimeError, match="reset"):
@@ -169,7 +191,7 @@ def test_last_info_and_observation_space():
 def test_truncation_at_time_limit():
     env = SoftLandingEnv(max_time=2.0)
     env.reset(seed=0)
-    for k in range(100):
+    for k in range(100):  # noqa: B007 - the count is read after the loop
         _o, _r, te, tr, info = env.step(np.array([-1.0]))
         if te or tr:
             break
@@ -183,7 +205,10 @@ def test_reward_prefers_soft_landing():
     from softland_env import transition as tr
 
     def terminal(v):
-        return cfg[tr.C_SOFT_BONUS] * np.exp(-v / cfg[tr.C_BONUS_SPEED_SCALE]) - cfg[tr.C_IMPACT_PENALTY] * v
+        return (
+            cfg[tr.C_SOFT_BONUS] * np.exp(-v / cfg[tr.C_BONUS_SPEED_SCALE])
+            - cfg[tr.C_IMPACT_PENALTY] * v
+        )
 
     assert terminal(0.0) > terminal(2.0) > terminal(6.0) > terminal(50.0)
 

@@ -1,0 +1,76 @@
+"""The command line end to end: evaluate, reproduce and leaderboard, and user errors."""
+
+import json
+import re
+
+from softland.cli import main
+
+
+def test_cli_evaluate_json(capsys):
+    assert main(["evaluate", "--policy", "guidance", "--episodes", "50", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    for key in (
+        "mean",
+        "std",
+        "skewness",
+        "excess_kurtosis",
+        "p_soft_2",
+        "p_soft_6",
+        "fuel_mean",
+        "fuel_bound_ratio",
+    ):
+        assert key in s
+    assert s["episodes"] == 50 and 1.0 <= s["fuel_bound_ratio"] < 1.04
+
+
+def test_cli_user_errors(capsys, tmp_path):
+    assert main(["evaluate", "--policy", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown policy 'nope'" in err and "Traceback" not in err
+    bad = tmp_path / "s.json"
+    bad.write_text("{not json")
+    assert main(["evaluate", "--policy", "lqr", "--scenario-file", str(bad)]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", str(tmp_path / "missing.zip")]) == 2
+
+
+def test_cli_reproduce_json(capsys, tmp_path):
+    assert main(["reproduce", "--episodes", "200", "--json", "--no-report"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"case1", "case2", "case3"}
+    assert out["case3"]["mean"] < out["case2"]["mean"] < out["case1"]["mean"]
+
+
+def test_leaderboard_end_to_end(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "leaderboard",
+                "--episodes",
+                "40",
+                "--no-agents",
+                "--no-progress",
+                "--output-dir",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    for name in (
+        "leaderboard.md",
+        "leaderboard.csv",
+        "leaderboard.json",
+        "leaderboard_cdf.png",
+        "fuel_vs_soft.png",
+        "leaderboard_hard_cdf.png",
+        "fuel_vs_soft_hard.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 0
+    md = (tmp_path / "leaderboard.md").read_text()
+    v0, hard = md.split("## SoftLandingHard-v0")
+    assert "## SoftLanding-v0" in v0 and re.search(r"\| 1 \| (filtered-)?guidance \|", v0)
+    assert "against the guidance's frontier" in v0 and (tmp_path / "frontier.png").stat().st_size
+    assert "| guidance |" in hard
+    rows = (tmp_path / "leaderboard.csv").read_text().splitlines()
+    n_policies = len([r for r in rows[1:] if r.startswith("SoftLanding-v0,")]) // 3
+    assert n_policies >= 4 and len(rows) == 1 + 2 * n_policies * 3
