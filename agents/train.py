@@ -344,8 +344,12 @@ def harness_eval_callback(
 # -- 5. the run ------------------------------------------------------------------------------------
 
 
-def train(args: TrainArgs) -> Path:
-    """Train as ``args`` says; returns the path of the final model (``final_model.zip``)."""
+def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
+    """Train as ``args`` says; returns the path of the final model (``final_model.zip``).
+
+    ``extra_callbacks``: SB3 callbacks run after the file's, the checkpoints and the validation
+    evaluation (Python only; ``softland.sweeps`` reports intermediate scores to Ray Tune so).
+    """
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
     algo, seed = args.algo, args.seed
     cls = algo_class(algo)
@@ -425,6 +429,8 @@ def train(args: TrainArgs) -> Path:
                 verbose=1,
             )
         )
+
+    callbacks.extend(extra_callbacks)
 
     # 5.4 learn
     remaining = total - model.num_timesteps

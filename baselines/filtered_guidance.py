@@ -11,9 +11,9 @@ accelerometer samples: the downward acceleration over the cycle), ``F = [[1, -dt
 ``B = [-dt^2 / 2, dt]``, ``Q = (sigma_a^2 + process_noise^2) B B'`` (each accelerometer sample
 enters two cycles at half weight, so over many cycles the speed's random walk is one sample's per
 cycle), and the altimeter and velocimeter as the measurement (``H = I``,
-``R = diag(sigma_h^2, sigma_v^2)``), all from the nominal sigmas (floored at 1e-6). ``process_noise``
-(> 0) stands for the model's error (the trapezoid); on v0 it keeps the filter on the exact
-measurements. It runs in the sensors' time frame, ``sensor_delay_cycles`` behind; its
+``R = diag(sigma_h^2, sigma_v^2)``), all from the nominal sigmas (floored at 1e-6).
+``process_noise`` (> 0) stands for the model's error (the trapezoid); on v0 it keeps the filter on
+the exact measurements. It runs in the sensors' time frame, ``sensor_delay_cycles`` behind; its
 estimate is then predicted forward to now over those cycles, the specific force extrapolated from
 the last measured one by the change of the current flow (``obs[3]`` is not delayed) times the
 estimated thrust per unit flow. The first ``sensor_delay_cycles`` observations of an episode show
@@ -100,11 +100,7 @@ _HISTORY = 12  # flow, then fuel burned, of the last sensor_delay_cycles observa
 def _check(
     name: str, value: float, low: float, high: float = math.inf, low_open: bool = False
 ) -> float:
-    ok = (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
     ok = ok and (value > low if low_open else value >= low) and value <= high
     if not ok:
         where = f"{'(' if low_open else '['}{low:g}, {high:g}{']' if math.isfinite(high) else ')'}"
@@ -126,22 +122,16 @@ class FilteredGuidancePolicy(BaselinePolicy):
                 f"unknown tuning parameter(s) {unknown}; known: {sorted(DEFAULT_TUNING)}"
             )
         t = {**DEFAULT_TUNING, **tuning}
-        self.ignition_margin = _check(
-            "ignition_margin", t["ignition_margin"], 0.0, 1.0, True
-        )
+        self.ignition_margin = _check("ignition_margin", t["ignition_margin"], 0.0, 1.0, True)
         self.onset_margin = _check("onset_margin", t["onset_margin"], 0.0)
-        self.touchdown_speed = _check(
-            "touchdown_speed", t["touchdown_speed"], 0.0, 10.0
-        )
+        self.touchdown_speed = _check("touchdown_speed", t["touchdown_speed"], 0.0, 10.0)
         self.aim_sigmas = _check("aim_sigmas", t["aim_sigmas"], 0.0, 10.0)
         self.lag_lead = _check("lag_lead", t["lag_lead"], 0.0, 2.0)
         self.process_noise = _check("process_noise", t["process_noise"], 0.0, low_open=True)
         s = self.stage
         self.delay_cycles = s.sensor_delay_cycles
         self.memory_size = _HISTORY + 2 * self.delay_cycles
-        self.onset_time = (1.0 + self.onset_margin) * (
-            s.ignition_delay + s.engine_time_constant
-        )
+        self.onset_time = (1.0 + self.onset_margin) * (s.ignition_delay + s.engine_time_constant)
         tau = s.engine_time_constant
         deadbeat = 1.0 / -math.expm1(-s.dt / tau) if tau > 0 else 1.0
         self.lead_gain = 1.0 + self.lag_lead * (deadbeat - 1.0)
@@ -174,9 +164,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
 
     # -- the filter ----------------------------------------------------------------------------
 
-    def _filter(
-        self, memory: np.ndarray, z_h: np.ndarray, z_v: np.ndarray, f: np.ndarray
-    ) -> None:
+    def _filter(self, memory: np.ndarray, z_h: np.ndarray, z_v: np.ndarray, f: np.ndarray) -> None:
         """One predict (control: the trapezoid of the last two accelerometer samples) and one
         update on every row whose filter runs; (re)start the others on this measurement."""
         g = self.stage.gravity
@@ -184,7 +172,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
         run = count > self.delay_cycles
         h, v = memory[:, _H], memory[:, _V]
         p11, p12, p22 = memory[:, _P11], memory[:, _P12], memory[:, _P22]
-        (f11, f12), _ = self.F
+        f12 = self.F[0, 1]
         b1, b2 = self.B[:, 0]
         q11, q12, q22 = self.Q[0, 0], self.Q[0, 1], self.Q[1, 1]
         r1, r2 = self.R[0, 0], self.R[1, 1]
@@ -229,9 +217,8 @@ class FilteredGuidancePolicy(BaselinePolicy):
         flow_now = m.flow
         fuel_now = m.fuel_used
         if d:
-            flows = memory[
-                :, _HISTORY : _HISTORY + d
-            ]  # newest first: q[k-1], ..., q[k-d]
+            # newest first: q[k-1], ..., q[k-d]
+            flows = memory[:, _HISTORY : _HISTORY + d]
             fuels = memory[:, _HISTORY + d : _HISTORY + 2 * d]
             flow_then, fuel_then = flows[:, -1].copy(), fuels[:, -1].copy()
         else:
@@ -252,7 +239,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
             memory[:, _DRAG_XY] / np.where(have_drag, memory[:, _DRAG_XX], 1.0),
             s.drag_area,
         )
-        # exhaust velocity: least squares of (f - drag) m on the flow, from a design prior
+        # exhaust velocity: least squares of (f - drag) m on the flow, forgetting old cycles
         burn = flow_then > 0.0
         thrust_then = f_then * mass_then - drag_area * x
         keep = np.where(burn, BETA_FORGETTING, 1.0)
@@ -263,9 +250,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
             burn, flow_then * flow_then, 0.0
         )
         prior = BETA_PRIOR_WEIGHT * s.max_flow * s.max_flow
-        beta = (s.exhaust_velocity * prior + memory[:, _BETA_XY]) / (
-            prior + memory[:, _BETA_XX]
-        )
+        beta = (s.exhaust_velocity * prior + memory[:, _BETA_XY]) / (prior + memory[:, _BETA_XX])
         # predict from the sensors' instant to now; the flows of the cycles between are known
         h, v = memory[:, _H].copy(), memory[:, _V].copy()
         # the altitude's variance now: the filter's, carried over the d cycles (F P F' + Q)
@@ -305,13 +290,9 @@ class FilteredGuidancePolicy(BaselinePolicy):
         a_fall = g - drag
         h_on = h - v * t_on - 0.5 * a_fall * t_on * t_on
         v_on = v + a_fall * t_on
-        a_req_on = (np.maximum(v_on, 0.0) ** 2 - vtd2) / (
-            2.0 * np.maximum(h_on - aim, 1e-3)
-        )
+        a_req_on = (np.maximum(v_on, 0.0) ** 2 - vtd2) / (2.0 * np.maximum(h_on - aim, 1e-3))
         a_full = s.exhaust_velocity / mass * s.max_flow - g  # drag left out: it fades
-        ignite = ~lit_before & (
-            (a_req_on >= self.ignition_margin * a_full) | (h_on <= 1.0)
-        )
+        ignite = ~lit_before & ((a_req_on >= self.ignition_margin * a_full) | (h_on <= 1.0))
         lit = lit_before | ignite
         memory[:, _LIT] = lit
         # burn: hold the constant deceleration to the aim, led through the lag

@@ -34,14 +34,12 @@ SWEEP = {
 }
 
 
-def settings_to_fly(
-    values: dict[str, list[float]], grid: bool
-) -> list[dict[str, float]]:
+def settings_to_fly(values: dict[str, list[float]], grid: bool) -> list[dict[str, float]]:
     """The tunings of the sweep: every combination (``grid``), or one parameter at a time."""
     if grid:
         names = list(values)
         return [
-            dict(zip(names, combo)) for combo in itertools.product(*values.values())
+            dict(zip(names, combo, strict=True)) for combo in itertools.product(*values.values())
         ]
     out: list[dict[str, float]] = []
     for name, options in values.items():
@@ -54,14 +52,10 @@ def settings_to_fly(
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--env", default=HARD_ENV_ID, help="env id whose settings to fly"
-    )
+    parser.add_argument("--env", default=HARD_ENV_ID, help="env id whose settings to fly")
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--scales", type=float, nargs="+", default=[1.0, 2.0, 3.0])
-    parser.add_argument(
-        "--grid", action="store_true", help="every combination of the values"
-    )
+    parser.add_argument("--grid", action="store_true", help="every combination of the values")
     for name, default in SWEEP.items():
         parser.add_argument(
             "--" + name.replace("_", "-"),
@@ -72,16 +66,12 @@ def main(argv: list[str] | None = None) -> None:
             "default unless given)",
         )
     args = parser.parse_args(argv)
-    params = env_params(
-        args.env
-    )  # the settings of the sweep: policy, runs and bound use them
+    params = env_params(args.env)  # the settings of the sweep: policy, runs and bound use them
     values = {}
     for name, default in SWEEP.items():
         given = getattr(args, name)
         values[name] = (
-            given
-            if given is not None
-            else ([DEFAULT_TUNING[name]] if args.grid else default)
+            given if given is not None else ([DEFAULT_TUNING[name]] if args.grid else default)
         )
     tunings = settings_to_fly(values, args.grid)
     sets = []
@@ -105,20 +95,17 @@ def main(argv: list[str] | None = None) -> None:
         + [f"fuel / bound x{s:g}" for s in args.scales]
     )
     print(f"# {args.env}, {args.episodes} validation scenarios per scale", flush=True)
-    print(
-        "| " + " | ".join(head) + " |", "|" + "---|" * len(head), sep="\n", flush=True
-    )
+    print("| " + " | ".join(head) + " |", "|" + "---|" * len(head), sep="\n", flush=True)
     best = None
     start = time.perf_counter()
     for i, tuning in enumerate(tunings, 1):
         policy = FilteredGuidancePolicy(params, **tuning)
-        summaries = []
-        first = None
-        for _scale, scenarios, bound in sets:
-            result = evaluate(policy, scenarios, params=params, fuel_bound=bound)
-            summaries.append(result.summary)
-            if first is None:
-                first = result.records
+        results = [
+            evaluate(policy, scenarios, params=params, fuel_bound=bound)
+            for _scale, scenarios, bound in sets
+        ]
+        summaries = [r.summary for r in results]
+        first = results[0].records
         s0 = summaries[0]
         worst = max(s["max"] for s in summaries)
         cells = [f"{tuning[n]:g}" for n in names]
@@ -139,8 +126,10 @@ def main(argv: list[str] | None = None) -> None:
         if best is None or key > best[0]:
             best = (key, tuning)
     assert best is not None
-    print(f"\nrule's pick (highest worst-scale P(Vk<=2), then lowest max Vk to 0.1 m/s, then least "
-          f"fuel): {best[1]}")
+    print(
+        f"\nrule's pick (highest worst-scale P(Vk<=2), then lowest max Vk to 0.1 m/s, then least "
+        f"fuel): {best[1]}"
+    )
 
 
 if __name__ == "__main__":

@@ -40,12 +40,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import softland_env  # noqa: E402  - registers SoftLanding-v0
 
 ENV_ID = "SoftLanding-v0"
+HARD_ENV_ID = "SoftLandingHard-v0"
 ACTION_POOL = 64  # pre-sampled actions (or action batches), cycled
 
 # Targets of issue 6.
 TARGET_SINGLE_VS_CARTPOLE = 0.7
 TARGET_VECTOR_4096_STEPS_S = 10e6
 TARGET_VECTOR_VS_CARTPOLE = 0.7
+TARGET_HARD_VS_V0 = 0.5
 
 
 @dataclass
@@ -205,7 +207,7 @@ def harness_benchmarks(quick: bool = False) -> list[Row]:
         evaluate(LQRPolicy(), scenarios)
         seconds = time.perf_counter() - t0
         print(f"  LQR, {n} scenarios: {seconds:.2f} s" + (
-            f"  (target 100 000 in < 30 s: {'MET' if seconds < 30 else 'MISSED'})" if n == 100_000 else ""))
+            f"  (target 100 000 in < 8 s: {'MET' if seconds < 8 else 'MISSED'})" if n == 100_000 else ""))
         rows.append(Row("harness", f"LQR, {n} scenarios", seconds, "s"))
     try:
         import agents
@@ -282,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     # 2. vector envs
     print("\n2. vector envs (env steps/s = N x vector steps/s)")
     total = 250_000 if quick else 1_000_000
-    from softland_env.vector import PARALLEL_MIN_ENVS, use_parallel
+    from softland_env.batch import PARALLEL_MIN_ENVS, use_parallel
 
     for n in (16, 256, 4096):
         native_env = gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point")
@@ -292,9 +294,14 @@ def main(argv: list[str] | None = None) -> int:
                 gym.make_vec("CartPole-v1", n, vectorization_mode="vector_entry_point"), total
             ),
         }
+        if n == 4096:
+            # SoftLandingHard-v0: engine dynamics and sensors on every row (issue 11: >= 0.5x v0)
+            runners["hard"] = vector_env_runner(
+                gym.make_vec(HARD_ENV_ID, n, vectorization_mode="vector_entry_point"), total
+            )
         if use_parallel(n):
-            # The default (parallel=None) times the serial and the threaded kernel now and then
-            # and uses the faster; the serial kernel alone, for comparison.
+            # The default (parallel=None) picks the threaded kernel at this N; the serial kernel
+            # alone, for comparison.
             runners["serial"] = vector_env_runner(
                 gym.make_vec(ENV_ID, n, vectorization_mode="vector_entry_point", parallel=False),
                 total,
@@ -320,6 +327,10 @@ def main(argv: list[str] | None = None) -> int:
                        f"native = {native / rates['sync']:.1f}x"))
         else:
             print(f"  {'SoftLanding SyncVectorEnv, N=4096':<48} {'skipped (--quick)':>18}")
+        if "hard" in rates:
+            report(Row("vector", f"SoftLandingHard native, N={n}", rates["hard"], "steps/s",
+                       f"= {rates['hard'] / native:.2f}x SoftLanding-v0"))
+            verdict("Hard vector env N=4096 vs v0", rates["hard"] / native, TARGET_HARD_VS_V0)
         if n == 4096:
             verdict("vector env N=4096 steps/s", native / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M")
             verdict("vector env N=4096 vs CartPole vector env", native / cartpole,
@@ -357,19 +368,25 @@ def main(argv: list[str] | None = None) -> int:
         report(row)
 
     if args.output is not None:
-        out = [f"# SoftLanding-v0 throughput{' (quick)' if quick else ''}", "", f"Machine: {machine}", ""]
+        from _results import update_sections
+
         titles = {"single": "Single env", "vector": "Vector envs", "ppo": "SB3 PPO", "harness": "Harness"}
+        sections = {}
         for section, title in titles.items():
             chosen = [r for r in rows if r.section == section]
-            if not chosen:
-                continue
-            out += [f"## {title}", "", "| run | figure | note |", "|---|---:|---|"]
-            out += [f"| {r.name} | {_fmt(r.value, r.unit)} | {r.note} |" for r in chosen]
-            out.append("")
+            if chosen:
+                body = ["| run | figure | note |", "|---|---:|---|"]
+                body += [f"| {r.name} | {_fmt(r.value, r.unit)} | {r.note} |" for r in chosen]
+                sections[title] = "\n".join(body)
         if lines:
-            out += ["## Targets", ""] + [f"- {line}" for line in lines] + [""]
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text("\n".join(out))
+            sections["Targets"] = "\n".join(f"- {line}" for line in lines)
+        header = (
+            f"# SoftLanding throughput{' (quick)' if quick else ''}\n\nProduced by "
+            f"`.venv/bin/python benchmarks/bench_throughput.py --output benchmarks/RESULTS.md`"
+            f"{' --quick' if quick else ''}; other sections by the scripts they name.\n\n"
+            f"Machine: {machine}\n\n"
+        )
+        update_sections(args.output, sections, header)
         print(f"\nwrote {args.output}")
     return 0
 

@@ -203,7 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="score one policy on a fixed scenario set")
     ev.add_argument("--policy", required=True,
-                    help="open-loop, lqr, guidance, ppo, sac, or the path of a saved SB3 model")
+                    help="open-loop, lqr, guidance, filtered-guidance, a shipped agent of the env "
+                         "(ppo, sac, ...; NAME@ENV for one trained for another env), or the path "
+                         "of a saved SB3 model")
     ev.add_argument("--episodes", type=int, default=1000)
     ev.add_argument("--seed", type=int, default=None, help="scenario seed (default: the split's)")
     ev.add_argument("--split", choices=("test", "validation"), default="test")

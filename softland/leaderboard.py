@@ -67,8 +67,8 @@ def default_entries(
 
 
 def rank_key(entry: Entry) -> tuple:
-    """References last, then the project's one rule on the summary at the lowest scale."""
-    return (entry.kind == "reference", *summary_rank_key(entry.results[min(entry.results)]))
+    """References last, then the project's one rule on the entry's summaries at every scale."""
+    return (entry.kind == "reference", *summary_rank_key(entry.results))
 
 
 def run_leaderboard(

@@ -58,10 +58,27 @@ BASELINES: tuple[PolicySpec, ...] = (
 )
 
 
-def _agent_spec(name: str) -> PolicySpec:
+def agent_env(name: str) -> str:
+    """The env a shipped agent was trained for (its model card's ``env``; the cards before
+    SoftLandingHard-v0 existed are SoftLanding-v0's)."""
+    return str(agents.model_card(name).get("env", ENV_ID))
+
+
+def agents_for(env_id: str) -> list[str]:
+    """The shipped agents trained for ``env_id``: what ``--policy NAME`` finds there."""
+    return [name for name in agents.available() if agent_env(name) == env_id]
+
+
+def _agent_spec(name: str, env_id: str) -> PolicySpec:
+    """A shipped agent's row in ``env_id``'s leaderboard: under its name in the env it was trained
+    for, as ``name@trained-env`` (flown as it is) in any other."""
     card = agents.model_card(name)
     how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
-    return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(name))
+    trained = agent_env(name)
+    if trained == env_id:
+        return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(name))
+    return PolicySpec(f"{name}@{trained}", "agent", f"pretrained on {trained} ({how}), as it is",
+                      lambda _params: agents.load(name))
 
 
 def _model_spec(path: str) -> PolicySpec:
@@ -76,14 +93,17 @@ def entries(
     env_params(env_id)  # an unknown id raises, listing the known ones
     specs = list(BASELINES)
     if include_agents:
-        specs += [_agent_spec(name) for name in agents.available()]
+        specs += [_agent_spec(name, env_id) for name in agents.available()]
     specs += [_model_spec(path) for path in extra_paths or []]
     return specs
 
 
-def policy_names() -> tuple[str, ...]:
-    """Names ``softland evaluate --policy`` accepts (besides the path of a saved model)."""
-    return tuple(s.name for s in BASELINES if s.evaluable) + tuple(agents.available())
+def policy_names(env_id: str = ENV_ID) -> tuple[str, ...]:
+    """Names ``softland evaluate --env ENV --policy`` accepts (besides the path of a saved model):
+    the baselines, the agents trained for that env, and ``name@env`` for any other shipped agent."""
+    own = agents_for(env_id)
+    others = [f"{n}@{agent_env(n)}" for n in agents.available() if n not in own]
+    return tuple(s.name for s in BASELINES if s.evaluable) + tuple(own) + tuple(others)
 
 
 def _load_model(name_or_path: str) -> Any:
@@ -102,10 +122,22 @@ def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str =
     for spec in BASELINES:
         if spec.evaluable and spec.name == name_or_path:
             return spec.build(params)
-    if (name_or_path in agents.available() or name_or_path.endswith(".zip")
-            or Path(name_or_path).exists()):
+    env_params(env_id)
+    if name_or_path in agents_for(env_id):
+        return _load_model(name_or_path)
+    name, _, trained = name_or_path.partition("@")
+    if trained and name in agents.available() and agent_env(name) == trained:
+        return _load_model(name)  # an agent of another env, flown as it is
+    if name_or_path in agents.available():
+        raise ValueError(
+            f"no shipped agent {name_or_path!r} for {env_id}: the agents trained for it are "
+            f"{agents_for(env_id) or 'none'}; {name_or_path!r} was trained for "
+            f"{agent_env(name_or_path)} (fly it here as it is with --policy "
+            f"{name_or_path}@{agent_env(name_or_path)})"
+        )
+    if name_or_path.endswith(".zip") or Path(name_or_path).exists():
         return _load_model(name_or_path)
     raise ValueError(
-        f"unknown policy {name_or_path!r}: use one of {list(policy_names())} or the path of a "
-        "saved SB3 model (.zip)"
+        f"unknown policy {name_or_path!r} for {env_id}: use one of {list(policy_names(env_id))} "
+        "or the path of a saved SB3 model (.zip)"
     )

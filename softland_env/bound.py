@@ -6,8 +6,8 @@ is fuel-optimal (the study's Pontryagin argument), so no policy that touches dow
 uses less fuel on the same scenario; the harness reports every policy's fuel as a ratio to it.
 
 Everything flies through :func:`softland_env.physics.advance_triggered`, the physics of the env,
-and every scenario is mapped to its physical values by :func:`softland_env.transition.episode_values`,
-the env's own mapping.
+and every scenario is mapped to its physical values by
+:func:`softland_env.transition.episode_values`, the env's own mapping.
 
 - :func:`fly_programme`: free fall, ignition the instant the altitude crosses a trigger (located
   inside the cycle), constant flow until touchdown or zero speed.
@@ -34,21 +34,25 @@ from softland_env.physics import (
     njit,
     njit_parallel,
 )
-from softland_env.transition import prange
-from softland_env.transition import episode_values_batch
+from softland_env.transition import episode_values_batch, prange
 
 MAX_CYCLES = 5000
 
 #: Columns of :func:`physical_values`.
 PHYSICAL_COLUMNS = (
-    "initial_mass", "initial_speed", "exhaust_velocity", "drag_area", "ignition_delay",
+    "initial_mass",
+    "initial_speed",
+    "exhaust_velocity",
+    "drag_area",
+    "ignition_delay",
     "engine_time_constant",
 )
 
 
 @njit
-def _fly_engine_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
-                          delay, lag):
+def _fly_engine_programme(
+    h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag
+):
     """:func:`fly_programme` with the engine's ignition delay [s] and lag [s]: the command is
     given the instant the altitude crosses ``trigger``, thrust starts ``delay`` later (located
     inside the cycle) and the flow follows ``flow_on`` with the lag."""
@@ -92,8 +96,9 @@ def _fly_engine_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, tr
 
 
 @njit
-def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay=0.0,
-                  lag=0.0):
+def fly_programme(
+    h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay=0.0, lag=0.0
+):
     """Fly the programme; returns ``(landing_speed, fuel_used, touchdown_time, stop_altitude,
     ignition_time)`` (``stop_altitude`` -1 when the engine did not stop above the ground).
 
@@ -110,7 +115,16 @@ def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, f
     for _ in range(MAX_CYCLES):
         t_before = t
         h, v, m, flow, elapsed, events, stop, t_lit = advance_triggered(
-            h, v, m, flow, dt, beta, drag_area, gravity, dry_mass, trigger if t_ign < 0 else 0.0,
+            h,
+            v,
+            m,
+            flow,
+            dt,
+            beta,
+            drag_area,
+            gravity,
+            dry_mass,
+            trigger if t_ign < 0 else 0.0,
             flow_on,
         )
         t += elapsed
@@ -124,8 +138,21 @@ def fly_programme(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, f
 
 
 @njit
-def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
-                   delay=0.0, lag=0.0, target_speed=0.0):
+def programme_miss(
+    h0,
+    v0,
+    m0,
+    beta,
+    drag_area,
+    gravity,
+    dry_mass,
+    dt,
+    trigger,
+    flow_on,
+    delay=0.0,
+    lag=0.0,
+    target_speed=0.0,
+):
     """Signed miss of the programme against a touchdown at ``target_speed`` [m/s]: + the excess
     landing speed [m/s], or - (the altitude [m] where it stopped + the target)."""
     vk, _fuel, _t, stop_altitude, _ti = fly_programme(
@@ -137,8 +164,22 @@ def programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, 
 
 
 @njit
-def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi, delay=0.0,
-                  lag=0.0, target_speed=0.0):
+def shoot_trigger(
+    h0,
+    v0,
+    m0,
+    beta,
+    drag_area,
+    gravity,
+    dry_mass,
+    dt,
+    flow_on,
+    lo,
+    hi,
+    delay=0.0,
+    lag=0.0,
+    target_speed=0.0,
+):
     """Trigger altitude in [lo, hi] [m] giving a touchdown at ``target_speed`` (default 0)
     (bisection to 1e-9 m).
 
@@ -147,8 +188,21 @@ def shoot_trigger(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, l
     """
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        miss = programme_miss(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on,
-                              delay, lag, target_speed)
+        miss = programme_miss(
+            h0,
+            v0,
+            m0,
+            beta,
+            drag_area,
+            gravity,
+            dry_mass,
+            dt,
+            mid,
+            flow_on,
+            delay,
+            lag,
+            target_speed,
+        )
         if miss > 0.0:
             lo = mid
         else:
@@ -171,8 +225,22 @@ def free_fall_speed(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt):
     return v
 
 
-def _bound_rows(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
-                out_trigger, out_fuel):
+def _bound_rows(
+    h0,
+    v0,
+    m0,
+    beta,
+    drag_area,
+    delay,
+    lag,
+    target,
+    gravity,
+    dry_mass,
+    dt,
+    flow,
+    out_trigger,
+    out_fuel,
+):
     # rows are independent: shared out over numba's threads, the same numbers either way
     for i in prange(v0.shape[0]):
         if target[i] > 0.0 and target[i] >= free_fall_speed(
@@ -181,11 +249,35 @@ def _bound_rows(h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_ma
             out_trigger[i] = 0.0  # as fast as a fall with the engine never lit: no fuel at all
             out_fuel[i] = 0.0
             continue
-        trig = shoot_trigger(h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow,
-                             1.0, h0 - 1e-6, delay[i], lag[i], target[i])
+        trig = shoot_trigger(
+            h0,
+            v0[i],
+            m0[i],
+            beta[i],
+            drag_area[i],
+            gravity,
+            dry_mass,
+            dt,
+            flow,
+            1.0,
+            h0 - 1e-6,
+            delay[i],
+            lag[i],
+            target[i],
+        )
         out_trigger[i] = trig
         _vk, fuel, _t, _s, _ti = fly_programme(
-            h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow, delay[i],
+            h0,
+            v0[i],
+            m0[i],
+            beta[i],
+            drag_area[i],
+            gravity,
+            dry_mass,
+            dt,
+            trig,
+            flow,
+            delay[i],
             lag[i],
         )
         out_fuel[i] = fuel
@@ -198,7 +290,9 @@ def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:
     """The physical values of each scenario (an (N, 7) or (N, 5) array of deviations in
     SCENARIO_KEYS order) under ``params``: an (N, 6) array, columns :data:`PHYSICAL_COLUMNS`,
     computed by the env's own mapping (:func:`softland_env.transition.episode_values_batch`)."""
-    s = np.ascontiguousarray(as_scenario_array(np.atleast_2d(np.asarray(scenarios, dtype=np.float64))))
+    s = np.ascontiguousarray(
+        as_scenario_array(np.atleast_2d(np.asarray(scenarios, dtype=np.float64)))
+    )
     if s.ndim != 2 or s.shape[1] != len(SCENARIO_KEYS):
         raise ValueError(f"scenarios must have {len(SCENARIO_KEYS)} (or 5) columns, got {s.shape}")
     out = np.empty((s.shape[0], len(PHYSICAL_COLUMNS)))
@@ -209,7 +303,7 @@ def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:
 def fuel_bound(
     params: EnvParams, scenarios: np.ndarray, landing_speed: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Perfect-knowledge fuel floor [kg] per scenario, and the exact full-flow ignition altitude [m].
+    """Perfect-knowledge fuel floor [kg] per scenario and the exact full-flow ignition altitude [m].
 
     ``params``: the settings in use (the stage, its engine, the cycle); the bound depends on them.
     Not a policy the env can run: the ignition is timed inside the cycle with the drawn parameters
@@ -232,12 +326,29 @@ def fuel_bound(
     trig = np.empty(n)
     fuel = np.empty(n)
     _bound_batch(
-        params.initial_altitude, p[:, 1].copy(), p[:, 0].copy(), p[:, 2].copy(), p[:, 3].copy(),
-        p[:, 4].copy(), p[:, 5].copy(), target, params.gravity, params.dry_mass, params.dt,
-        params.max_flow, trig, fuel,
+        params.initial_altitude,
+        p[:, 1].copy(),
+        p[:, 0].copy(),
+        p[:, 2].copy(),
+        p[:, 3].copy(),
+        p[:, 4].copy(),
+        p[:, 5].copy(),
+        target,
+        params.gravity,
+        params.dry_mass,
+        params.dt,
+        params.max_flow,
+        trig,
+        fuel,
     )
     return fuel, trig
 
 
-__all__ = ["PHYSICAL_COLUMNS", "fly_programme", "fuel_bound", "physical_values", "programme_miss",
-           "shoot_trigger"]
+__all__ = [
+    "PHYSICAL_COLUMNS",
+    "fly_programme",
+    "fuel_bound",
+    "physical_values",
+    "programme_miss",
+    "shoot_trigger",
+]

@@ -68,6 +68,14 @@ class SoftLandingEnv(gym.Env):
     The altitude scale is the env's ``initial_altitude``. Observation 6 is computed from 0 and 1;
     it is given because it is what a guidance law compares with the engine's capability.
 
+    With imperfect sensors (``SoftLandingHard-v0``, or any of ``altimeter_noise``,
+    ``velocimeter_noise``, ``accelerometer_noise``, ``sensor_delay`` set), observations 0, 1, 2
+    (and 6, computed from 0 and 1) are the measured values: the truth ``sensor_delay`` old plus
+    white Gaussian noise; observation 3 is the actual flow (0 during the ignition delay, rising
+    with the engine's lag), 4 and 5 are exact. The lows of 0, 1, 2 become -0.01, -0.05, -0.05 and
+    the high of 0 becomes 1.01, room for the noise. The truth is ``env.unwrapped.state_vector``
+    and the end-of-episode ``info``.
+
     ## Rewards
 
     Per step: ``-fuel_penalty * fuel burned in the cycle`` (default 1/500 per kg, about -3 for a

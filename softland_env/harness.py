@@ -141,13 +141,24 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+#: Above this many values the interval of the mean is the normal approximation: the bootstrap
+#: would draw resamples x n indices (2e8 at 10^5, ~2 s and 1.6 GB), and at such n the two agree
+#: to a fraction of a percent of the interval's width.
+BOOTSTRAP_MAX_VALUES = 20_000
+
+
 def bootstrap_mean_interval(
     x: np.ndarray, resamples: int = 2000, seed: int = 0
 ) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the mean (fixed seed: repeatable)."""
+    """95 % percentile-bootstrap interval of the mean (fixed seed: repeatable); the normal
+    approximation mean +- 1.96 s / sqrt(n) above :data:`BOOTSTRAP_MAX_VALUES` values."""
     x = np.asarray(x, dtype=np.float64)
     if x.size == 0:
         return (math.nan, math.nan)
+    if x.size > BOOTSTRAP_MAX_VALUES:
+        half = 1.959963984540054 * float(x.std(ddof=1)) / math.sqrt(x.size)
+        mean = float(x.mean())
+        return (mean - half, mean + half)
     rng = np.random.default_rng(seed)
     means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
     lo, hi = np.percentile(means, [2.5, 97.5])

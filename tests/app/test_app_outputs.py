@@ -278,3 +278,36 @@ def test_lower_layers_need_no_higher_package_at_import():
 def test_console_script_points_at_the_application():
     text = (ROOT / "pyproject.toml").read_text()
     assert 'softland = "softland.cli:main"' in text
+
+
+def test_leaderboard_orders_entries_by_the_robust_rule():
+    """The leaderboard sorts with softland_env.scoring.rank_key over all its scales (a policy
+    that is perfect at x1 but fails at x3 ranks below one that holds at x3), references last."""
+    def s(p2, fuel):
+        return {"p_soft_2": p2, "p_soft_6": 1.0, "mean": 1.0, "fuel_same_speed_ratio": fuel}
+
+    fragile = leaderboard.Entry("fragile", "agent", None,
+                                results={1.0: s(1.0, 1.00), 2.0: s(0.98, 1.0), 3.0: s(0.89, 1.0)})
+    robust = leaderboard.Entry("robust", "baseline", None,
+                               results={1.0: s(1.0, 1.03), 2.0: s(1.0, 1.03), 3.0: s(1.0, 1.03)})
+    reference = leaderboard.Entry("ref", "reference", None,
+                                  results={1.0: s(1.0, 0.9), 2.0: s(1.0, 0.9), 3.0: s(1.0, 0.9)})
+    ordered = sorted([reference, fragile, robust], key=leaderboard.rank_key)
+    assert [e.name for e in ordered] == ["robust", "fragile", "ref"]
+
+
+def test_registry_is_keyed_by_env():
+    """On Hard, --policy ppo asks for a PPO trained for Hard: a clear error listing what exists;
+    the v0 agent flies there by its qualified name, as the leaderboard lists it."""
+    hard = "SoftLandingHard-v0"
+    shipped = agents.available()
+    assert registry.agents_for("SoftLanding-v0") == shipped  # every shipped card is v0's
+    assert registry.agents_for(hard) == []
+    with pytest.raises(ValueError, match=r"no shipped agent 'ppo' for SoftLandingHard-v0.*none.*ppo@SoftLanding-v0"):
+        registry.make_policy("ppo", env_id=hard)
+    assert registry.make_policy("ppo@SoftLanding-v0", env_id=hard) is not None
+    names = [s.name for s in registry.entries(env_id=hard)]
+    assert "ppo@SoftLanding-v0" in names and "ppo" not in names
+    assert "ppo@SoftLanding-v0" in registry.policy_names(hard)
+    with pytest.raises(ValueError, match="unknown policy 'nope' for SoftLandingHard-v0"):
+        registry.make_policy("nope", env_id=hard)

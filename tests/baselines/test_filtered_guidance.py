@@ -17,8 +17,9 @@ from softland_env.params import HARD_PARAMS, EnvParams
 
 
 def hard_validation(n, scale=1.0):
-    return make_scenarios(n, split="validation", dispersion=dict(HARD_PARAMS.dispersion),
-                          dispersion_scale=scale)
+    return make_scenarios(
+        n, split="validation", dispersion=dict(HARD_PARAMS.dispersion), dispersion_scale=scale
+    )
 
 
 def fly_single(policy, params, scenario, seed=0):
@@ -77,8 +78,9 @@ def test_the_filter_gives_filterpys_estimates_on_one_row():
 def test_it_lands_hard_validation_scenarios_softly_where_guidance_does_not():
     sc = hard_validation(40)
     bound, _ = fuel_bound(HARD_PARAMS, sc)
-    filtered = evaluate(FilteredGuidancePolicy(HARD_PARAMS), sc, params=HARD_PARAMS,
-                        fuel_bound=bound).summary
+    filtered = evaluate(
+        FilteredGuidancePolicy(HARD_PARAMS), sc, params=HARD_PARAMS, fuel_bound=bound
+    ).summary
     plain = evaluate(GuidancePolicy(HARD_PARAMS), sc, params=HARD_PARAMS).summary
     assert filtered["p_soft_2"] == 1.0 and filtered["max"] < 2.0
     assert plain["p_soft_2"] < 0.5
@@ -94,8 +96,9 @@ def test_it_runs_unchanged_on_v0_as_well_as_the_guidance():
     assert filtered.summary["p_soft_2"] == plain["p_soft_2"] == 1.0
     assert filtered.summary["fuel_bound_ratio"] <= plain["fuel_bound_ratio"]
     # perfect sensors and engine: the filter returns the measurements; it lands at the aim speed
-    np.testing.assert_allclose(filtered.records["landing_speed"],
-                               DEFAULT_TUNING["touchdown_speed"], atol=0.05)
+    np.testing.assert_allclose(
+        filtered.records["landing_speed"], DEFAULT_TUNING["touchdown_speed"], atol=0.05
+    )
     assert not filtered.records["engine_stopped_above_ground"].any()
 
 
@@ -107,13 +110,18 @@ def test_episode_start_resets_the_memory():
     # two rows: row 0 is 50 cycles into another episode when row 1 starts this one
     state = None
     for k in range(50):
-        _a, state = policy.predict(np.stack([observations[k], observations[k]]), state=state,
-                                   episode_start=np.array([k == 0, k == 0]))
+        _a, state = policy.predict(
+            np.stack([observations[k], observations[k]]),
+            state=state,
+            episode_start=np.array([k == 0, k == 0]),
+        )
     replay = []
     for k in range(len(observations)):
-        a, state = policy.predict(np.stack([observations[(k + 50) % len(observations)],
-                                            observations[k]]),
-                                  state=state, episode_start=np.array([False, k == 0]))
+        a, state = policy.predict(
+            np.stack([observations[(k + 50) % len(observations)], observations[k]]),
+            state=state,
+            episode_start=np.array([False, k == 0]),
+        )
         replay.append(a[1].copy())
         np.testing.assert_array_equal(state[1], memories[k])
     np.testing.assert_array_equal(np.array(replay), actions)
@@ -142,19 +150,33 @@ def test_it_works_with_sb3_evaluate_policy_on_hard():
         if local_vars["done"]:
             speeds.append(local_vars["info"]["landing_speed"])
 
-    rewards, _lengths = evaluate_policy(FilteredGuidancePolicy(HARD_PARAMS), venv,
-                                        n_eval_episodes=4, return_episode_rewards=True,
-                                        callback=record)
+    rewards, _lengths = evaluate_policy(
+        FilteredGuidancePolicy(HARD_PARAMS),
+        venv,
+        n_eval_episodes=4,
+        return_episode_rewards=True,
+        callback=record,
+    )
     assert len(rewards) == 4 and len(speeds) >= 4 and max(speeds) <= 2.0
     assert min(rewards) > 0  # the touchdown bonus outweighs the fuel
 
 
-@pytest.mark.parametrize("name,value", [
-    ("ignition_margin", 0.0), ("ignition_margin", 1.2), ("ignition_margin", float("nan")),
-    ("onset_margin", -0.1), ("touchdown_speed", -1.0), ("touchdown_speed", float("inf")),
-    ("aim_sigmas", -0.5), ("lag_lead", 2.5), ("process_noise", 0.0), ("lag_lead", True),
-    ("onset_margin", "0.1"),
-])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("ignition_margin", 0.0),
+        ("ignition_margin", 1.2),
+        ("ignition_margin", float("nan")),
+        ("onset_margin", -0.1),
+        ("touchdown_speed", -1.0),
+        ("touchdown_speed", float("inf")),
+        ("aim_sigmas", -0.5),
+        ("lag_lead", 2.5),
+        ("process_noise", 0.0),
+        ("lag_lead", True),
+        ("onset_margin", "0.1"),
+    ],
+)
 def test_bad_tuning_values_raise(name, value):
     with pytest.raises(ValueError, match=name):
         FilteredGuidancePolicy(HARD_PARAMS, **{name: value})

@@ -89,3 +89,15 @@ def test_a_policy_that_never_lights_meets_the_same_speed_bound_exactly():
         r = evaluate(lambda o: -1.0, scenarios, params=params, same_speed_bound=True)
         assert np.all(r.records["fuel_same_speed_bound"] == 0.0)
         assert r.summary["fuel_same_speed_ratio"] == 1.0
+
+
+def test_interval_of_the_mean_is_the_bootstrap_then_its_normal_limit():
+    from softland_env.harness import BOOTSTRAP_MAX_VALUES, bootstrap_mean_interval
+
+    rng = np.random.default_rng(0)
+    x = rng.gamma(2.0, 1.0, BOOTSTRAP_MAX_VALUES)
+    boot = bootstrap_mean_interval(x)
+    big = np.concatenate([x, x[:1]])  # one value more: the normal approximation
+    normal = bootstrap_mean_interval(big)
+    width = boot[1] - boot[0]
+    assert abs(normal[0] - boot[0]) < 0.05 * width and abs(normal[1] - boot[1]) < 0.05 * width

@@ -27,3 +27,8 @@ def test_pyproject_declares_no_second_version() -> None:
     assert "version" in project["project"]["dynamic"]
     dynamic = project["tool"]["setuptools"]["dynamic"]["version"]
     assert dynamic == {"attr": "softland_env.__version__"}
+
+
+def test_changelog_has_a_section_for_the_version() -> None:
+    changelog = (ROOT / "CHANGELOG.md").read_text()
+    assert f"## [{softland_env.__version__}]" in changelog
