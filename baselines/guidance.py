@@ -11,7 +11,8 @@ It uses only what the env's observation holds and only the design values of the 
 - Thrust: once lit, ``theta = (f - drag) / flow`` [m/s^2 per kg/s] is measured each cycle (it holds
   the unknown beta / m); before that the design value ``beta / m`` is used.
 - Ignition: when ``a_req`` reaches ``ignition_margin`` times the net deceleration that full flow
-  gives at the design thrust, drag left out (it helps at ignition but fades as the stage slows). A margin below 1 leaves room for a heavier or weaker stage
+  gives at the design thrust, drag left out (it helps at ignition but fades as the stage slows).
+  A margin below 1 leaves room for a heavier or weaker stage
   than the design; it costs a little fuel (gravity losses of a longer, gentler burn).
 - Burn: the flow that delivers ``a_req + g`` of specific force, within 195 ... 325 kg/s.
 
@@ -64,8 +65,9 @@ class GuidancePolicy(BaselinePolicy):
         memory[measure, 2] = mass[measure]
         drag = memory[:, 1] * rho_v2 * memory[:, 2] / mass
         theta_design = s.exhaust_velocity / mass
-        theta = np.where(engine_on, (m.specific_force - drag) / np.maximum(m.flow, 1e-9),
-                         theta_design)
+        theta = np.where(
+            engine_on, (m.specific_force - drag) / np.maximum(m.flow, 1e-9), theta_design
+        )
         a_req = np.maximum(v, 0.0) ** 2 / (2.0 * h)
         a_full = theta_design * s.max_flow - s.gravity  # drag left out: it fades as V drops
         ignite = ~lit_before & (a_req >= self.ignition_margin * a_full)

@@ -65,7 +65,8 @@ class LetovLQR:
             raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
         if ignition_correction not in IGNITION_CORRECTIONS:
             raise ValueError(
-                f"ignition_correction must be one of {IGNITION_CORRECTIONS}, got {ignition_correction!r}"
+                f"ignition_correction must be one of {IGNITION_CORRECTIONS}, "
+                f"got {ignition_correction!r}"
             )
         self.stage = stage
         self.alignment = alignment
@@ -117,8 +118,9 @@ class LQRPolicy(BaselinePolicy):
         ignition_correction: str = "phase",
     ) -> None:
         super().__init__(stage)
-        self.law = LetovLQR(self.stage, grid=True, alignment=alignment,
-                            ignition_correction=ignition_correction)
+        self.law = LetovLQR(
+            self.stage, grid=True, alignment=alignment, ignition_correction=ignition_correction
+        )
 
     def initial_memory(self, n: int) -> np.ndarray:
         mem = np.zeros((n, self.memory_size))

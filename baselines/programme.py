@@ -56,8 +56,17 @@ def _nominal_freefall(stage: EnvParams, cycles: int) -> list[tuple[float, float,
     out = [(h, v, m)]
     for _ in range(cycles):
         h, v, m, _f, _e, _ev, _s = advance(
-            h, v, m, 0.0, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
-            stage.dry_mass, 0.0, 1,
+            h,
+            v,
+            m,
+            0.0,
+            stage.dt,
+            stage.exhaust_velocity,
+            stage.drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            0.0,
+            1,
         )
         out.append((h, v, m))
     return out
@@ -68,8 +77,17 @@ def _grid_landing(stage: EnvParams, start: tuple[float, float, float], flow: flo
     m_start = m
     for _ in range(_MAX_CYCLES):
         h, v, m, f, _e, ev, _s = advance(
-            h, v, m, flow, stage.dt, stage.exhaust_velocity, stage.drag_area, stage.gravity,
-            stage.dry_mass, 0.0, 1,
+            h,
+            v,
+            m,
+            flow,
+            stage.dt,
+            stage.exhaust_velocity,
+            stage.drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            0.0,
+            1,
         )
         if ev & EV_STOP and _s > 0.0:
             return -_s, m_start - m  # stopped above the ground
@@ -83,16 +101,25 @@ def design_programme(stage: EnvParams = EnvParams(), flow: float | None = None) 
     """Shoot the nominal programme (cached per stage and flow)."""
     flow = stage.design_flow if flow is None else float(flow)
     g, dry, dt = stage.gravity, stage.dry_mass, stage.dt
-    args = (stage.initial_altitude, stage.initial_speed, stage.initial_mass,
-            stage.exhaust_velocity, stage.drag_area, g, dry, dt)
+    args = (
+        stage.initial_altitude,
+        stage.initial_speed,
+        stage.initial_mass,
+        stage.exhaust_velocity,
+        stage.drag_area,
+        g,
+        dry,
+        dt,
+    )
     trig = shoot_trigger(*args, flow, 1.0, stage.initial_altitude - 1e-6)
     vk, fuel, t_td, _stop, t_ign = fly_programme(*args, trig, flow)
     ff = _nominal_freefall(stage, int(t_ign / dt) + 2)
     # speed at the exact ignition: free fall to the trigger
     k = int(t_ign / dt)
     h, v, m = ff[k]
-    _h, v_ign, _m, _f, _e, _ev, _s = advance(h, v, m, 0.0, dt, stage.exhaust_velocity, stage.drag_area,
-                                         g, dry, trig, 1)
+    _h, v_ign, _m, _f, _e, _ev, _s = advance(
+        h, v, m, 0.0, dt, stage.exhaust_velocity, stage.drag_area, g, dry, trig, 1
+    )
     # On the grid: ignite at the boundary nearest the exact ignition time, re-shoot the flow.
     k_grid = int(round(t_ign / dt))
     lo, hi = stage.min_flow, stage.max_flow
@@ -121,8 +148,11 @@ def design_programme(stage: EnvParams = EnvParams(), flow: float | None = None) 
     )
 
 
-def design_trajectory(stage: EnvParams, programme: DesignProgramme, grid: bool, dt: float | None = None):
-    """The design trajectory after ignition: arrays ``tau`` [s since ignition], ``h*``, ``V*``, ``m*``.
+def design_trajectory(
+    stage: EnvParams, programme: DesignProgramme, grid: bool, dt: float | None = None
+):
+    """The design trajectory after ignition: arrays ``tau`` [s since ignition], ``h*``, ``V*``,
+    ``m*``.
 
     ``grid=True``: the env-grid programme sampled at the cycle boundaries; else the exact programme
     sampled every ``dt`` (default: a tenth of a cycle).
@@ -134,15 +164,36 @@ def design_trajectory(stage: EnvParams, programme: DesignProgramme, grid: bool, 
         step = stage.dt / 10 if dt is None else dt
         k = int(programme.ignition_time / stage.dt)
         h, v, m = _nominal_freefall(stage, k)[-1]
-        h, v, m, _f, _e, _ev, _s = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
-                                       stage.drag_area, stage.gravity, stage.dry_mass,
-                                       programme.ignition_altitude, 1)
+        h, v, m, _f, _e, _ev, _s = advance(
+            h,
+            v,
+            m,
+            0.0,
+            stage.dt,
+            stage.exhaust_velocity,
+            stage.drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            programme.ignition_altitude,
+            1,
+        )
         flow = programme.flow
     taus, hs, vs, ms = [0.0], [h], [v], [m]
     t = 0.0
     for _ in range(100000):
-        h, v, m, f, e, ev, _s = advance(h, v, m, flow, step, stage.exhaust_velocity, stage.drag_area,
-                                    stage.gravity, stage.dry_mass, 0.0, 1)
+        h, v, m, f, e, ev, _s = advance(
+            h,
+            v,
+            m,
+            flow,
+            step,
+            stage.exhaust_velocity,
+            stage.drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            0.0,
+            1,
+        )
         t += e
         taus.append(t)
         hs.append(h)
@@ -161,8 +212,23 @@ def freefall_phase_curve(stage: EnvParams, cycles: int = 400) -> tuple[np.ndarra
 
 
 @njit
-def _programme_batch(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on,
-                     out_vk, out_fuel, out_t, out_stop, out_ign):
+def _programme_batch(
+    h0,
+    v0,
+    m0,
+    beta,
+    drag_area,
+    gravity,
+    dry_mass,
+    dt,
+    trigger,
+    flow_on,
+    out_vk,
+    out_fuel,
+    out_t,
+    out_stop,
+    out_ign,
+):
     for i in range(v0.shape[0]):
         vk, fuel, t, stop, t_ign = fly_programme(
             h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trigger, flow_on
@@ -184,23 +250,62 @@ def fly_programme_batch(stage: EnvParams, scenarios: np.ndarray, trigger: float,
     n = p.shape[0]
     outs = [np.empty(n) for _ in range(5)]
     _programme_batch(
-        stage.initial_altitude, p[:, 1].copy(), p[:, 0].copy(), p[:, 2].copy(), p[:, 3].copy(),
-        stage.gravity, stage.dry_mass, stage.dt, float(trigger), float(flow), *outs,
+        stage.initial_altitude,
+        p[:, 1].copy(),
+        p[:, 0].copy(),
+        p[:, 2].copy(),
+        p[:, 3].copy(),
+        stage.gravity,
+        stage.dry_mass,
+        stage.dt,
+        float(trigger),
+        float(flow),
+        *outs,
     )
     vk, fuel, t, stop, t_ign = outs
-    return {"landing_speed": vk, "fuel_used": fuel, "touchdown_time": t,
-            "stop_altitude": np.where(stop > 0, stop, np.nan), "ignition_time": t_ign}
+    return {
+        "landing_speed": vk,
+        "fuel_used": fuel,
+        "touchdown_time": t,
+        "stop_altitude": np.where(stop > 0, stop, np.nan),
+        "ignition_time": t_ign,
+    }
 
 
 @njit
-def advance_triggered_batch(h, v, m, flow, active, dt, beta, drag_area, gravity, dry_mass,
-                            trigger, flow_on, out_elapsed, out_events, out_stop, out_t_lit):
+def advance_triggered_batch(
+    h,
+    v,
+    m,
+    flow,
+    active,
+    dt,
+    beta,
+    drag_area,
+    gravity,
+    dry_mass,
+    trigger,
+    flow_on,
+    out_elapsed,
+    out_events,
+    out_stop,
+    out_t_lit,
+):
     """:func:`advance_triggered` over the ``active`` rows, state arrays updated in place."""
     for i in range(h.shape[0]):
         if not active[i]:
             continue
         hh, vv, mm, ff, el, ev, st, tl = advance_triggered(
-            h[i], v[i], m[i], flow[i], dt, beta[i], drag_area[i], gravity, dry_mass, trigger[i],
+            h[i],
+            v[i],
+            m[i],
+            flow[i],
+            dt,
+            beta[i],
+            drag_area[i],
+            gravity,
+            dry_mass,
+            trigger[i],
             flow_on[i],
         )
         h[i] = hh
@@ -220,8 +325,19 @@ STUDY_IGNITION_POINT = (488.0558, 183.82)
 def _burn_from(stage: EnvParams, h: float, v: float, m: float, flow: float, drag_area: float):
     """Constant-flow burn from a state: (landing speed [m/s], stop altitude [m] or -1)."""
     for _ in range(_MAX_CYCLES):
-        h, v, m, f, _e, ev, stop = advance(h, v, m, flow, stage.dt, stage.exhaust_velocity,
-                                           drag_area, stage.gravity, stage.dry_mass, 0.0, 1)
+        h, v, m, f, _e, ev, stop = advance(
+            h,
+            v,
+            m,
+            flow,
+            stage.dt,
+            stage.exhaust_velocity,
+            drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            0.0,
+            1,
+        )
         if stop > 0.0:
             return -1.0, stop
         if ev & EV_LEVEL:
@@ -232,8 +348,19 @@ def _burn_from(stage: EnvParams, h: float, v: float, m: float, flow: float, drag
 def _freefall_speed_at(stage: EnvParams, level: float, drag_area: float) -> float:
     h, v, m = stage.initial_altitude, stage.initial_speed, stage.initial_mass
     for _ in range(_MAX_CYCLES):
-        h, v, m, _f, _e, ev, _s = advance(h, v, m, 0.0, stage.dt, stage.exhaust_velocity,
-                                          drag_area, stage.gravity, stage.dry_mass, level, 1)
+        h, v, m, _f, _e, ev, _s = advance(
+            h,
+            v,
+            m,
+            0.0,
+            stage.dt,
+            stage.exhaust_velocity,
+            drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            level,
+            1,
+        )
         if ev & EV_LEVEL:
             return v
     raise RuntimeError("free fall did not reach the level")
@@ -247,7 +374,9 @@ def printed_point_check(stage: EnvParams = EnvParams()) -> dict[str, float]:
         mid = 0.5 * (lo + hi)
         v = _freefall_speed_at(stage, h_on, 0.5 * stage.drag_coefficient * mid)
         lo, hi = (mid, hi) if v > v_on else (lo, mid)
-    _vk, stop = _burn_from(stage, h_on, v_on, stage.initial_mass, stage.design_flow, stage.drag_area)
+    _vk, stop = _burn_from(
+        stage, h_on, v_on, stage.initial_mass, stage.design_flow, stage.drag_area
+    )
     vk_nodrag, _s = _burn_from(stage, h_on, v_on, stage.initial_mass, stage.design_flow, 0.0)
     return {
         "freefall_speed_at_printed_h_on": _freefall_speed_at(stage, h_on, stage.drag_area),

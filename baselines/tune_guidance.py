@@ -20,8 +20,7 @@ from softland_env.params import EnvParams
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--margins", type=float, nargs="+",
-                        default=[0.85, 0.9, 0.93, 0.95, 0.97])
+    parser.add_argument("--margins", type=float, nargs="+", default=[0.85, 0.9, 0.93, 0.95, 0.97])
     parser.add_argument("--scales", type=float, nargs="+", default=[1.0, 3.0])
     args = parser.parse_args(argv)
     params = EnvParams()  # the settings of the sweep: the policy, the runs and the bound use them
@@ -33,8 +32,10 @@ def main(argv: list[str] | None = None) -> None:
         for margin in args.margins:
             policy = GuidancePolicy(params, ignition_margin=margin)
             s = evaluate(policy, scenarios, stage=params, fuel_bound=bound).summary
-            print(f"| {margin:g} | x{scale:g} | {100 * s['p_soft_2']:.1f} % | {s['mean']:.3f} | "
-                  f"{s['max']:.2f} | {s['fuel_bound_ratio']:.4f} |")
+            print(
+                f"| {margin:g} | x{scale:g} | {100 * s['p_soft_2']:.1f} % | {s['mean']:.3f} | "
+                f"{s['max']:.2f} | {s['fuel_bound_ratio']:.4f} |"
+            )
 
 
 if __name__ == "__main__":

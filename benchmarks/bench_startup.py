@@ -38,7 +38,10 @@ def one(env_id: str, cache: str | None) -> float:
         env["SOFTLAND_CACHE_DIR"] = cache
     out = subprocess.run(
         [sys.executable, "-c", PROBE.format(imports=imports, env_id=env_id)],
-        env=env, capture_output=True, text=True, check=True,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -46,7 +49,9 @@ def one(env_id: str, cache: str | None) -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="fresh processes per figure")
-    parser.add_argument("--output", type=Path, help="also write the section into this markdown file")
+    parser.add_argument(
+        "--output", type=Path, help="also write the section into this markdown file"
+    )
     args = parser.parse_args(argv)
     cartpole, cold, warm = [], [], []
     for _ in range(args.repeats):
@@ -58,21 +63,24 @@ def main(argv: list[str] | None = None) -> int:
     fork_ok = fork_check()
     load = "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg()) if hasattr(os, "getloadavg") else "?"
     verdict = "MET" if w <= 5 * cp else "MISSED"
-    body = "\n".join([
-        f"`.venv/bin/python benchmarks/bench_startup.py --repeats {args.repeats}` (medians of "
-        f"{args.repeats} fresh processes each; load average at the end {load}).",
-        "",
-        "| run | first step from a fresh process (median) | vs CartPole-v1 |",
-        "|---|---:|---:|",
-        f"| CartPole-v1 | {cp:.3f} s | 1.0x |",
-        f"| SoftLanding-v0, cold cache (kernels compile) | {c:.3f} s | {c / cp:.1f}x |",
-        f"| SoftLanding-v0, warm cache | {w:.3f} s | {w / cp:.1f}x |",
-        "",
-        f"- TARGET warm first step <= 5x CartPole-v1: {w / cp:.1f}x: {verdict}",
-        f"- Fork test (issue 10's sequence: a threaded N=4096 vector env stepped, then a forked "
-        f"child does the same): {'the child exits 0 with the same numbers' if fork_ok else 'FAILED'} "
-        f"(numba threading layer: workqueue). Also `tests/softland_env/test_kernel_cache.py`.",
-    ])
+    body = "\n".join(
+        [
+            f"`.venv/bin/python benchmarks/bench_startup.py --repeats {args.repeats}` (medians of "
+            f"{args.repeats} fresh processes each; load average at the end {load}).",
+            "",
+            "| run | first step from a fresh process (median) | vs CartPole-v1 |",
+            "|---|---:|---:|",
+            f"| CartPole-v1 | {cp:.3f} s | 1.0x |",
+            f"| SoftLanding-v0, cold cache (kernels compile) | {c:.3f} s | {c / cp:.1f}x |",
+            f"| SoftLanding-v0, warm cache | {w:.3f} s | {w / cp:.1f}x |",
+            "",
+            f"- TARGET warm first step <= 5x CartPole-v1: {w / cp:.1f}x: {verdict}",
+            "- Fork test (issue 10's sequence: a threaded N=4096 vector env stepped, then a forked "
+            "child does the same): "
+            f"{'the child exits 0 with the same numbers' if fork_ok else 'FAILED'} "
+            f"(numba threading layer: workqueue). Also `tests/softland_env/test_kernel_cache.py`.",
+        ]
+    )
     print(body)
     if args.output is not None:
         sys.path.insert(0, str(Path(__file__).parent))
@@ -105,8 +113,9 @@ if __name__ == "__main__":
 
 def fork_check() -> bool:
     """Issue 10's fork sequence in a fresh interpreter: True if the forked child survives."""
-    out = subprocess.run([sys.executable, "-c", FORK_PROBE], capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", FORK_PROBE], capture_output=True, text=True, timeout=300
+    )
     return out.stdout.strip().endswith("OK")
 
 

@@ -37,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import softland_env  # noqa: E402  - registers SoftLanding-v0
+import softland_env
 
 ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"
@@ -162,8 +162,14 @@ def ppo_steps_per_s(make_venv: Callable[[], object], total_timesteps: int) -> tu
     venv = make_venv()
     n = venv.num_envs
     model = PPO(
-        "MlpPolicy", venv, n_steps=max(16, 2048 // n), batch_size=256, n_epochs=4, seed=0,
-        device="cpu", verbose=0,
+        "MlpPolicy",
+        venv,
+        n_steps=max(16, 2048 // n),
+        batch_size=256,
+        n_epochs=4,
+        seed=0,
+        device="cpu",
+        verbose=0,
     )
     model.learn(total_timesteps=n * model.n_steps)  # warm-up: compile, first allocations
     clock = RolloutClock()
@@ -206,8 +212,14 @@ def harness_benchmarks(quick: bool = False) -> list[Row]:
         t0 = time.perf_counter()
         evaluate(LQRPolicy(), scenarios)
         seconds = time.perf_counter() - t0
-        print(f"  LQR, {n} scenarios: {seconds:.2f} s" + (
-            f"  (target 100 000 in < 8 s: {'MET' if seconds < 8 else 'MISSED'})" if n == 100_000 else ""))
+        print(
+            f"  LQR, {n} scenarios: {seconds:.2f} s"
+            + (
+                f"  (target 100 000 in < 8 s: {'MET' if seconds < 8 else 'MISSED'})"
+                if n == 100_000
+                else ""
+            )
+        )
         rows.append(Row("harness", f"LQR, {n} scenarios", seconds, "s"))
     try:
         import agents
@@ -255,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def verdict(label: str, value: float, target: float, unit: str = "x") -> None:
         ok = value >= target
-        text = f"  TARGET {label}: {value:.3g}{unit} vs >= {target:.3g}{unit}: {'MET' if ok else 'MISSED'}"
+        verdict_word = "MET" if ok else "MISSED"
+        text = f"  TARGET {label}: {value:.3g}{unit} vs >= {target:.3g}{unit}: {verdict_word}"
         lines.append(text.strip())
         print(text, flush=True)
 
@@ -272,14 +285,20 @@ def main(argv: list[str] | None = None) -> int:
     print("\n1. single env (gymnasium.make, default wrappers)")
     steps = 20_000 if quick else 100_000
     single = interleaved(
-        {env_id: single_env_runner(env_id, steps) for env_id in (ENV_ID, "CartPole-v1", "Pendulum-v1")},
+        {
+            env_id: single_env_runner(env_id, steps)
+            for env_id in (ENV_ID, "CartPole-v1", "Pendulum-v1")
+        },
         min_seconds,
     )
     for env_id, rate in single.items():
         note = "" if env_id == ENV_ID else f"SoftLanding = {single[ENV_ID] / rate:.2f}x"
         report(Row("single", env_id, rate, "steps/s", note))
-    verdict("single env vs CartPole-v1", single[ENV_ID] / single["CartPole-v1"],
-            TARGET_SINGLE_VS_CARTPOLE)
+    verdict(
+        "single env vs CartPole-v1",
+        single[ENV_ID] / single["CartPole-v1"],
+        TARGET_SINGLE_VS_CARTPOLE,
+    )
 
     # 2. vector envs
     print("\n2. vector envs (env steps/s = N x vector steps/s)")
@@ -315,30 +334,73 @@ def main(argv: list[str] | None = None) -> int:
         rates = interleaved(runners, min_seconds)
         native, cartpole = rates["native"], rates["cartpole"]
         kernel = "threaded" if native_env.batch.parallel else "serial"
-        report(Row("vector", f"SoftLanding native, N={n}", native, "steps/s",
-                   f"{kernel} kernel (parallel=None)" if n >= PARALLEL_MIN_ENVS else ""))
+        report(
+            Row(
+                "vector",
+                f"SoftLanding native, N={n}",
+                native,
+                "steps/s",
+                f"{kernel} kernel (parallel=None)" if n >= PARALLEL_MIN_ENVS else "",
+            )
+        )
         if "serial" in rates:
-            report(Row("vector", f"SoftLanding native parallel=False, N={n}", rates["serial"],
-                       "steps/s", f"default = {native / rates['serial']:.2f}x"))
-        report(Row("vector", f"CartPole native, N={n}", cartpole, "steps/s",
-                   f"SoftLanding = {native / cartpole:.2f}x"))
+            report(
+                Row(
+                    "vector",
+                    f"SoftLanding native parallel=False, N={n}",
+                    rates["serial"],
+                    "steps/s",
+                    f"default = {native / rates['serial']:.2f}x",
+                )
+            )
+        report(
+            Row(
+                "vector",
+                f"CartPole native, N={n}",
+                cartpole,
+                "steps/s",
+                f"SoftLanding = {native / cartpole:.2f}x",
+            )
+        )
         if "sync" in rates:
-            report(Row("vector", f"SoftLanding SyncVectorEnv, N={n}", rates["sync"], "steps/s",
-                       f"native = {native / rates['sync']:.1f}x"))
+            report(
+                Row(
+                    "vector",
+                    f"SoftLanding SyncVectorEnv, N={n}",
+                    rates["sync"],
+                    "steps/s",
+                    f"native = {native / rates['sync']:.1f}x",
+                )
+            )
         else:
             print(f"  {'SoftLanding SyncVectorEnv, N=4096':<48} {'skipped (--quick)':>18}")
         if "hard" in rates:
-            report(Row("vector", f"SoftLandingHard native, N={n}", rates["hard"], "steps/s",
-                       f"= {rates['hard'] / native:.2f}x SoftLanding-v0"))
+            report(
+                Row(
+                    "vector",
+                    f"SoftLandingHard native, N={n}",
+                    rates["hard"],
+                    "steps/s",
+                    f"= {rates['hard'] / native:.2f}x SoftLanding-v0",
+                )
+            )
             verdict("Hard vector env N=4096 vs v0", rates["hard"] / native, TARGET_HARD_VS_V0)
         if n == 4096:
-            verdict("vector env N=4096 steps/s", native / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M")
-            verdict("vector env N=4096 vs CartPole vector env", native / cartpole,
-                    TARGET_VECTOR_VS_CARTPOLE)
+            verdict(
+                "vector env N=4096 steps/s", native / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M"
+            )
+            verdict(
+                "vector env N=4096 vs CartPole vector env",
+                native / cartpole,
+                TARGET_VECTOR_VS_CARTPOLE,
+            )
 
     # 3. SB3
     if not args.skip_ppo:
-        print("\n3. SB3 PPO (MlpPolicy, n_steps 2048/N, batch 256, n_epochs 4, CPU, 1 torch thread): training steps/s, total / rollout-only")
+        print(
+            "\n3. SB3 PPO (MlpPolicy, n_steps 2048/N, batch 256, n_epochs 4, CPU, 1 torch thread): "
+            "training steps/s, total / rollout-only"
+        )
         from stable_baselines3.common.env_util import make_vec_env
 
         from softland_env.sb3_vec import SoftLandingVecEnv
@@ -356,11 +418,25 @@ def main(argv: list[str] | None = None) -> int:
                     total_rate, rollout_rate = ppo_steps_per_s(make, timesteps)
                     best[name] = (max(best[name][0], total_rate), max(best[name][1], rollout_rate))
             (nat_total, nat_roll), (dum_total, dum_roll) = best["native"], best["dummy"]
-            report(Row("ppo", f"PPO native SoftLandingVecEnv, N={n}", nat_total, "steps/s",
-                       f"rollout-only {_fmt(nat_roll, 'steps/s')}"))
-            report(Row("ppo", f"PPO DummyVecEnv, N={n}", dum_total, "steps/s",
-                       f"rollout-only {_fmt(dum_roll, 'steps/s')}; native = "
-                       f"{nat_total / dum_total:.2f}x total, {nat_roll / dum_roll:.2f}x rollout"))
+            report(
+                Row(
+                    "ppo",
+                    f"PPO native SoftLandingVecEnv, N={n}",
+                    nat_total,
+                    "steps/s",
+                    f"rollout-only {_fmt(nat_roll, 'steps/s')}",
+                )
+            )
+            report(
+                Row(
+                    "ppo",
+                    f"PPO DummyVecEnv, N={n}",
+                    dum_total,
+                    "steps/s",
+                    f"rollout-only {_fmt(dum_roll, 'steps/s')}; native = "
+                    f"{nat_total / dum_total:.2f}x total, {nat_roll / dum_roll:.2f}x rollout",
+                )
+            )
 
     # 4. harness
     print("\n4. harness")
@@ -370,7 +446,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.output is not None:
         from _results import update_sections
 
-        titles = {"single": "Single env", "vector": "Vector envs", "ppo": "SB3 PPO", "harness": "Harness"}
+        titles = {
+            "single": "Single env",
+            "vector": "Vector envs",
+            "ppo": "SB3 PPO",
+            "harness": "Harness",
+        }
         sections = {}
         for section, title in titles.items():
             chosen = [r for r in rows if r.section == section]

@@ -1,4 +1,4 @@
-"""The ``softland`` command line: evaluate, reproduce, leaderboard, train.
+"""The ``softland`` command line: evaluate, reproduce, leaderboard, train, tune.
 
 User errors (unknown policy, bad file, bad argument) print one line on stderr and exit with code 2,
 without a traceback.
@@ -104,6 +104,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     _check_seed(args.seed)
     _check_output_dir(args.output, "--output")
     _check_seed(args.noise_seed)
+    if args.backend is not None:
+        return cmd_campaign(args)
+    for option in ("workers", "address", "shard_size", "max_retries"):
+        if getattr(args, option) is not None:
+            raise UserError(f"--{option.replace('_', '-')} needs --backend local or ray")
+    if args.resume or args.fuel_bound:
+        flag = "--resume" if args.resume else "--fuel-bound"
+        raise UserError(f"{flag} needs --backend local or ray")
     params = env_params(args.env)
     if args.scenario_file:
         scenarios = load_scenario_file(args.scenario_file)
@@ -134,6 +142,59 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             print(f"  P(Vk <= {thr} m/s): {100 * s[key]:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f})")
         print(f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg, "
               f"{s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound")
+    return 0
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """``softland evaluate --backend local|ray``: a streamed, resumable Monte Carlo campaign
+    (softland.campaign); the summary adds the rare-event bounds."""
+    from softland.campaign import (
+        DEFAULT_MAX_RETRIES,
+        DEFAULT_SHARD_SIZE,
+        CampaignError,
+        run_campaign,
+    )
+
+    if args.scenario_file:
+        raise UserError("--scenario-file runs one batch: leave out --backend")
+    if args.resume and not args.output:
+        raise UserError("--resume needs --output (the campaign's folder)")
+    try:
+        result = run_campaign(
+            args.policy, args.env, args.episodes, split=args.split, seed=args.seed,
+            dispersion_scale=args.dispersion_scale, noise_seed=args.noise_seed,
+            backend=args.backend, workers=args.workers, address=args.address,
+            output_dir=args.output, resume=args.resume,
+            shard_size=args.shard_size or DEFAULT_SHARD_SIZE, fuel_bound=args.fuel_bound,
+            max_retries=DEFAULT_MAX_RETRIES if args.max_retries is None else args.max_retries,
+            progress=not args.json and not args.no_progress,
+        )
+    except CampaignError as exc:
+        raise UserError(str(exc)) from None
+    except KeyboardInterrupt:
+        where = f"; the finished shards are in {args.output}: rerun with --resume"
+        print(f"softland evaluate: interrupted{where if args.output else ''}", file=sys.stderr)
+        return 130
+    s = result.summary
+    assert s is not None
+    if args.json:
+        print(json.dumps(_clean(s), default=_json_default))
+        return 0
+    m = result.meta
+    print(f"policy {args.policy}: {s['episodes']} episodes ({m['backend']}, {m['shards']} shards, "
+          f"{m['shards_resumed']} resumed, {m['wall_s']:.1f} s)")
+    print(f"  landing speed: mean {s['mean']:.4f} m/s (95 % CI {s['mean_ci95'][0]:.4f}-"
+          f"{s['mean_ci95'][1]:.4f}), std {s['std']:.4f}, 99th pct {s['p99']:.4f}, "
+          f"max {s['max']:.3f}")
+    for thr in (2, 6):
+        print(f"  P(Vk > {thr} m/s): {s[f'n_over_{thr}']} of {s['episodes']} "
+              f"({s[f'p_over_{thr}']:.3g}); 95 % upper bound {s[f'p_over_{thr}_upper95']:.3g}")
+    fuel = f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg"
+    if "fuel_bound_ratio" in s:
+        fuel += f", {s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
+    print(fuel)
+    if args.output:
+        print(f"  wrote {Path(args.output) / 'summary.json'}")
     return 0
 
 
@@ -218,6 +279,25 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the env (its settings and scenario dispersion; default %(default)s)")
     ev.add_argument("--noise-seed", type=int, default=0,
                     help="with noisy sensors, episode i flies the noise of seed noise-seed + i")
+    cg = ev.add_argument_group(
+        "campaigns", "streamed, resumable Monte Carlo campaigns (docs/distributed.md); "
+        "scenario i depends only on the split or seed, i and the dispersion")
+    cg.add_argument("--backend", choices=("local", "ray"), default=None,
+                    help="run as a campaign in this process (local) or on Ray workers (ray)")
+    cg.add_argument("--workers", type=int, default=None,
+                    help="Ray: shards at once (default: every CPU of the local or given cluster)")
+    cg.add_argument("--address", default=None,
+                    help="Ray: join this cluster (auto, HOST:6379, ray://HOST:10001) instead of "
+                    "starting a local one")
+    cg.add_argument("--resume", action="store_true",
+                    help="reuse the finished shards in --output (same campaign definition)")
+    cg.add_argument("--shard-size", type=int, default=None,
+                    help="episodes per shard, a multiple of 5000 (default 50000; no effect on "
+                    "the numbers)")
+    cg.add_argument("--fuel-bound", action="store_true",
+                    help="also compute the fuel bound per scenario (~2 ms each)")
+    cg.add_argument("--max-retries", type=int, default=None,
+                    help="Ray: re-runs of a shard whose worker died (default 3)")
 
     rp = sub.add_parser("reproduce", help="the study's cases 1-3, table, figures and report")
     rp.add_argument("--episodes", type=int, default=1000)
@@ -239,20 +319,24 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--env", action="append", choices=ENV_IDS, default=None,
                     help="an env to rank (repeatable; default: all of them)")
 
-    sub.add_parser("train", help="train an SB3 agent (see softland train --help)", add_help=False)
+    sub.add_parser("train", help="train an SB3 agent, or several seeds with a report over them "
+                   "(see softland train --help)", add_help=False)
+    sub.add_parser("tune", help="hyperparameter search: Optuna TPE on Ray Tune (see softland tune "
+                   "--help)", add_help=False)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "train":
+    if argv and argv[0] in ("train", "tune"):
         try:
-            from agents.train import main as train_main
+            import agents.train  # noqa: F401
+            from softland.sweeps import train_main, tune_main
         except ImportError as exc:
-            print(f"softland train: needs the training extras ({exc}): pip install 'softland[train]'",
-                  file=sys.stderr)
+            print(f"softland {argv[0]}: needs the training extras ({exc}): "
+                  "pip install 'softland[train]'", file=sys.stderr)
             return 2
-        return int(train_main(argv[1:]) or 0)
+        return int((train_main if argv[0] == "train" else tune_main)(argv[1:]) or 0)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "leaderboard" and args.env is None:

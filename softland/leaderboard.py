@@ -1,4 +1,4 @@
-"""The leaderboard: every registered policy on one test set per env, at 1x, 2x and 3x the dispersion.
+"""The leaderboard: every registered policy on one test set per env, at 1x, 2x and 3x dispersion.
 
 A section per env (``SoftLanding-v0``, ``SoftLandingHard-v0``), each ranked by the same rule
 (:func:`softland_env.scoring.rank_key`): higher worst-case P(Vk <= 2 m/s) over x1, x2 and x3
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from softland import registry
-from softland_env import ENV_ID, ENV_IDS, env_params
+from softland_env import ENV_ID, env_params
 from softland_env.bound import fuel_bound
 from softland_env.harness import DEFAULT_EPISODES, evaluate, make_scenarios
 from softland_env.io import atomic_write, write_json, write_text
@@ -29,7 +29,13 @@ from softland_env.scoring import rank_key as summary_rank_key
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
 COLUMNS = (
-    "p_soft_2", "p_soft_6", "mean", "std", "p99", "fuel_mean", "fuel_bound_ratio",
+    "p_soft_2",
+    "p_soft_6",
+    "mean",
+    "std",
+    "p99",
+    "fuel_mean",
+    "fuel_bound_ratio",
     "fuel_same_speed_ratio",
 )
 
@@ -47,15 +53,18 @@ class Entry:
 
 
 def default_entries(
-    extra_paths: list[str] | None = None, include_agents: bool = True,
-    params: EnvParams | None = None, env_id: str = ENV_ID,
+    extra_paths: list[str] | None = None,
+    include_agents: bool = True,
+    params: EnvParams | None = None,
+    env_id: str = ENV_ID,
 ) -> list[Entry]:
     """An entry per policy of the registry (:func:`softland.registry.entries`) for ``env_id``,
     built for ``params``. Shipped agents are left out when the training extras are not installed."""
     params = params or env_params(env_id)
     out = []
-    for spec in registry.entries(include_agents=include_agents, extra_paths=extra_paths,
-                                 env_id=env_id):
+    for spec in registry.entries(
+        include_agents=include_agents, extra_paths=extra_paths, env_id=env_id
+    ):
         try:
             policy = spec.build(params)
         except ImportError:
@@ -100,7 +109,11 @@ def run_leaderboard(
         )
         bound, _ = fuel_bound(params, scenarios)
         for entry in entries:
-            sc = scenarios if entry.scenario_transform is None else entry.scenario_transform(scenarios)
+            sc = (
+                scenarios
+                if entry.scenario_transform is None
+                else entry.scenario_transform(scenarios)
+            )
             b = bound if entry.scenario_transform is None else fuel_bound(params, sc)[0]
             t0 = time.perf_counter()
             result = evaluate(entry.policy, sc, params=params, fuel_bound=b, same_speed_bound=True)
@@ -130,28 +143,36 @@ class Frontier:
 
 
 def guidance_frontier(
-    entries: list[Entry], params: EnvParams, episodes: int = DEFAULT_EPISODES,
-    margins: tuple[float, ...] = FRONTIER_MARGINS, progress: bool = False,
+    entries: list[Entry],
+    params: EnvParams,
+    episodes: int = DEFAULT_EPISODES,
+    margins: tuple[float, ...] = FRONTIER_MARGINS,
+    progress: bool = False,
 ) -> Frontier:
     """Sweep the guidance's one parameter on the VALIDATION set (never the test set) and fly every
     other ranked policy of ``entries`` on the same scenarios."""
     from baselines.guidance import GuidancePolicy
 
     sets = {
-        scale: make_scenarios(episodes, split="validation", dispersion_scale=scale,
-                              dispersion=dict(params.dispersion))
+        scale: make_scenarios(
+            episodes, split="validation", dispersion_scale=scale, dispersion=dict(params.dispersion)
+        )
         for scale in (1.0, 3.0)
     }
     bounds = {scale: fuel_bound(params, sc)[0] for scale, sc in sets.items()}
 
     def fly(policy: Any) -> tuple[float, float]:
-        x1 = evaluate(policy, sets[1.0], params=params, fuel_bound=bounds[1.0],
-                      same_speed_bound=True).summary
+        x1 = evaluate(
+            policy, sets[1.0], params=params, fuel_bound=bounds[1.0], same_speed_bound=True
+        ).summary
         x3 = evaluate(policy, sets[3.0], params=params, fuel_bound=bounds[3.0]).summary
         return float(x1["fuel_same_speed_ratio"]), float(x3["p_soft_2"])
 
-    others = [e for e in entries if e.kind in ("agent", "model") or
-              (e.kind == "baseline" and e.name != "guidance")]
+    others = [
+        e
+        for e in entries
+        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name != "guidance")
+    ]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -178,15 +199,19 @@ def frontier_markdown(frontier: Frontier) -> str:
     lines = [
         f"\n### Fuel versus safety against the guidance's frontier (validation set, "
         f"{frontier.episodes} scenarios per level)\n",
-        "The guidance's ignition margin swept; fuel / same-speed bound at x1, P(Vk <= 2 m/s) at x3. "
+        "The guidance's ignition margin swept; fuel / same-speed bound at x1, "
+        "P(Vk <= 2 m/s) at x3. "
         "A policy beats classical guidance where it sits above and to the left of this curve "
         "(results/frontier.png).\n",
         "| guidance margin | fuel/same-speed bound x1 | P(Vk<=2) x3 % |",
         "|---|---|---|",
     ]
     lines += [f"| {m:g} | {f:.4f} | {100 * p:.1f} |" for m, f, p in frontier.curve]
-    lines += ["", "| policy | fuel/same-speed bound x1 | P(Vk<=2) x3 % | beats the frontier |",
-              "|---|---|---|---|"]
+    lines += [
+        "",
+        "| policy | fuel/same-speed bound x1 | P(Vk<=2) x3 % | beats the frontier |",
+        "|---|---|---|---|",
+    ]
     for name, f, p in frontier.points:
         beats = any(cf >= f and cp <= p and (cf > f or cp < p) for _m, cf, cp in frontier.curve)
         dominated = any(cf <= f and cp >= p and (cf < f or cp > p) for _m, cf, cp in frontier.curve)
@@ -244,8 +269,12 @@ ENV_NOTES = {
 
 
 def write_outputs(
-    sections: dict[str, list[Entry]], scales: tuple[float, ...], output_dir: str | Path,
-    episodes: int, command: str, frontiers: dict[str, Frontier] | None = None,
+    sections: dict[str, list[Entry]],
+    scales: tuple[float, ...],
+    output_dir: str | Path,
+    episodes: int,
+    command: str,
+    frontiers: dict[str, Frontier] | None = None,
 ) -> dict[str, Path]:
     """Write the leaderboard of each env of ``sections`` (env id -> ranked entries): one markdown
     file with a section per env, one CSV and one JSON with an ``env`` level, and per env a
@@ -264,11 +293,18 @@ def write_outputs(
     )
     for env_id, entries in sections.items():
         note, _suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
-        md += f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n" + markdown_table(entries, scales) + "\n"
+        md += (
+            f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n"
+            + markdown_table(entries, scales)
+            + "\n"
+        )
         if frontiers and env_id in frontiers:
             md += frontier_markdown(frontiers[env_id])
-    paths = {"md": out / "leaderboard.md", "csv": out / "leaderboard.csv",
-             "json": out / "leaderboard.json"}
+    paths = {
+        "md": out / "leaderboard.md",
+        "csv": out / "leaderboard.csv",
+        "json": out / "leaderboard.json",
+    }
     write_text(paths["md"], md)
 
     def write_csv(f):
@@ -278,32 +314,52 @@ def write_outputs(
             for e in entries:
                 for scale in scales:
                     s = e.results[scale]
-                    w.writerow([env_id, e.name, e.kind, scale,
-                                *[repr(float(s.get(c, math.nan))) for c in COLUMNS], e.note])
+                    w.writerow(
+                        [
+                            env_id,
+                            e.name,
+                            e.kind,
+                            scale,
+                            *[repr(float(s.get(c, math.nan))) for c in COLUMNS],
+                            e.note,
+                        ]
+                    )
 
     atomic_write(paths["csv"], write_csv)
     write_json(
         paths["json"],
-        {env_id: {e.name: {str(k): v for k, v in e.results.items()} for e in entries}
-         for env_id, entries in sections.items()},
-        indent=2, sort_keys=True,
+        {
+            env_id: {e.name: {str(k): v for k, v in e.results.items()} for e in entries}
+            for env_id, entries in sections.items()
+        },
+        indent=2,
+        sort_keys=True,
     )
     scale = scales[0]
     for env_id, entries in sections.items():
         _note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
         paths["cdf" + suffix] = plots.plot_cdfs(
-            {e.name: e.landing_speeds[scale] for e in entries}, out / f"leaderboard{suffix}_cdf.png",
-            f"Landing-speed CDF, {env_id}, test set, dispersion x{scale:g}", log_x=True,
+            {e.name: e.landing_speeds[scale] for e in entries},
+            out / f"leaderboard{suffix}_cdf.png",
+            f"Landing-speed CDF, {env_id}, test set, dispersion x{scale:g}",
+            log_x=True,
         )
         paths["fuel" + suffix] = plots.plot_fuel_vs_soft(
-            [(e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
-             for e in entries if e.kind != "reference" for sc in scales],
-            out / f"fuel_vs_soft{suffix}.png", f"Fuel versus soft landing ({env_id}, test set)",
+            [
+                (e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
+                for e in entries
+                if e.kind != "reference"
+                for sc in scales
+            ],
+            out / f"fuel_vs_soft{suffix}.png",
+            f"Fuel versus soft landing ({env_id}, test set)",
         )
         if frontiers and env_id in frontiers:
             fr = frontiers[env_id]
             paths["frontier" + suffix] = plots.plot_frontier(
-                fr.curve, fr.points, out / f"frontier{suffix}.png",
+                fr.curve,
+                fr.points,
+                out / f"frontier{suffix}.png",
                 f"{env_id}: learned policies against the guidance's frontier (validation set)",
             )
     return paths
@@ -317,5 +373,8 @@ def terminal_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
     for e in entries:
         for scale in scales:
             s = e.results[scale]
-            rows.append(f"{e.name:24s} {scale:>3g} " + " ".join(f"{_fmt(c, s.get(c, math.nan)):>11s}" for c in COLUMNS))
+            rows.append(
+                f"{e.name:24s} {scale:>3g} "
+                + " ".join(f"{_fmt(c, s.get(c, math.nan)):>11s}" for c in COLUMNS)
+            )
     return "\n".join(rows)

@@ -78,7 +78,9 @@ def plot_cdfs(
     return _save(fig, path)
 
 
-def plot_phase(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str) -> Path:
+def plot_phase(
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str
+) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for label, (h, v) in curves.items():
@@ -119,7 +121,7 @@ def plot_fuel_vs_soft(
     fig, ax = plt.subplots(figsize=(7.0, 4.4))
     policies = list(dict.fromkeys(p[0] for p in points))
     scales = sorted({p[1] for p in points})
-    markers = dict(zip(scales, ("o", "s", "^", "D", "v")))
+    markers = dict(zip(scales, ("o", "s", "^", "D", "v"), strict=False))
     colours = {name: f"C{i % 10}" for i, name in enumerate(policies)}
     for name, scale, ratio, p2 in points:
         ax.scatter([ratio], [p2], s=45, color=colours[name], marker=markers[scale], alpha=0.85)
@@ -152,8 +154,14 @@ def plot_frontier(
     ys = [c[2] for c in curve]
     ax.plot(xs, ys, "-o", color="black", ms=4, lw=1.2, label=curve_label)
     for param, x, y in curve:
-        ax.annotate(f"{param:g}", (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7,
-                    color="dimgray")
+        ax.annotate(
+            f"{param:g}",
+            (x, y),
+            textcoords="offset points",
+            xytext=(4, -10),
+            fontsize=7,
+            color="dimgray",
+        )
     for i, (name, x, y) in enumerate(points):
         ax.scatter([x], [y], s=55, color=f"C{i % 10}", marker="D", label=name, zorder=3)
     ax.set_xlabel("fuel / same-speed bound, x1 (lower is better)")

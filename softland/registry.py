@@ -50,11 +50,21 @@ class PolicySpec:
 BASELINES: tuple[PolicySpec, ...] = (
     PolicySpec("open-loop", "baseline", "study case 1", OpenLoopPolicy),
     PolicySpec("lqr", "baseline", "study case 2", LQRPolicy),
-    PolicySpec("lqr (no mass scatter)", "reference", "study case 3: easier scenarios, not ranked",
-               LQRPolicy, without_mass_scatter, evaluable=False),
+    PolicySpec(
+        "lqr (no mass scatter)",
+        "reference",
+        "study case 3: easier scenarios, not ranked",
+        LQRPolicy,
+        without_mass_scatter,
+        evaluable=False,
+    ),
     PolicySpec("guidance", "baseline", "ours", GuidancePolicy),
-    PolicySpec("filtered-guidance", "baseline", "ours: Kalman-filtered, anticipates delay and lag",
-               FilteredGuidancePolicy),
+    PolicySpec(
+        "filtered-guidance",
+        "baseline",
+        "ours: Kalman-filtered, anticipates delay and lag",
+        FilteredGuidancePolicy,
+    ),
 )
 
 
@@ -77,8 +87,12 @@ def _agent_spec(name: str, env_id: str) -> PolicySpec:
     trained = agent_env(name)
     if trained == env_id:
         return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(name))
-    return PolicySpec(f"{name}@{trained}", "agent", f"pretrained on {trained} ({how}), as it is",
-                      lambda _params: agents.load(name))
+    return PolicySpec(
+        f"{name}@{trained}",
+        "agent",
+        f"pretrained on {trained} ({how}), as it is",
+        lambda _params: agents.load(name),
+    )
 
 
 def _model_spec(path: str) -> PolicySpec:

@@ -31,8 +31,8 @@ from baselines.programme import (
 )
 from softland_env.bound import physical_values
 from softland_env.config import SCENARIO_KEYS
-from softland_env.params import EnvParams
 from softland_env.harness import evaluate, make_scenarios, summarize
+from softland_env.params import EnvParams
 from softland_env.physics import EV_LEVEL, EV_STOP
 
 #: The study's printed landing-speed statistics (m/s; skewness; excess kurtosis).
@@ -99,9 +99,24 @@ def fly_lqr_in_cycle(
             trace["h"].append(h[i])
             trace["v"].append(v[i])
             trace["flow"].append(flow[i])
-        advance_triggered_batch(h, v, m, flow, active, stage.dt, beta,
-                                drag_area, stage.gravity, stage.dry_mass, trigger, flow_on,
-                                elapsed, events, stop, t_lit)
+        advance_triggered_batch(
+            h,
+            v,
+            m,
+            flow,
+            active,
+            stage.dt,
+            beta,
+            drag_area,
+            stage.gravity,
+            stage.dry_mass,
+            trigger,
+            flow_on,
+            elapsed,
+            events,
+            stop,
+            t_lit,
+        )
         newly = active & (t_lit >= 0) & ~ever_lit
         t_ign[newly] = t + t_lit[newly]
         ever_lit |= newly
@@ -151,7 +166,9 @@ def reproduce(
     """Run cases 1-3 in both settings on one scenario set (default: the test set)."""
     stage = stage or EnvParams()
     prog = design_programme(stage)
-    scenarios = make_scenarios(episodes, seed=seed) if seed is not None else make_scenarios(episodes)
+    scenarios = (
+        make_scenarios(episodes, seed=seed) if seed is not None else make_scenarios(episodes)
+    )
     no_mass = without_mass_scatter(scenarios)
 
     c1 = fly_programme_batch(stage, scenarios, prog.ignition_altitude, prog.flow)
@@ -223,18 +240,32 @@ def write_figures(rep: Reproduction, stage: EnvParams, directory: str | Path) ->
         ),
     ]
     tr = rep.strong_trace
-    paths.append(plots.plot_series(tr["t"], {"u(t)": tr["flow"]}, "fuel flow u [kg/s]",
-                                   directory / "fig4_control.png",
-                                   "Case 2, strongly dispersed run: control"))
-    paths.append(plots.plot_series(tr["t"], {"V(t)": tr["v"]}, "speed V [m/s]",
-                                   directory / "fig5_speed.png",
-                                   "Case 2, strongly dispersed run: speed"))
+    paths.append(
+        plots.plot_series(
+            tr["t"],
+            {"u(t)": tr["flow"]},
+            "fuel flow u [kg/s]",
+            directory / "fig4_control.png",
+            "Case 2, strongly dispersed run: control",
+        )
+    )
+    paths.append(
+        plots.plot_series(
+            tr["t"],
+            {"V(t)": tr["v"]},
+            "speed V [m/s]",
+            directory / "fig5_speed.png",
+            "Case 2, strongly dispersed run: speed",
+        )
+    )
     return paths
 
 
 def _row(name: str, s: dict[str, Any]) -> str:
-    return (f"| {name} | {s['mean']:.3f} | {s['std']:.3f} | {s['skewness']:.3f} | "
-            f"{s['excess_kurtosis']:.3f} | {s.get('p_soft_6', float('nan')):.3f} |")
+    return (
+        f"| {name} | {s['mean']:.3f} | {s['std']:.3f} | {s['skewness']:.3f} | "
+        f"{s['excess_kurtosis']:.3f} | {s.get('p_soft_6', float('nan')):.3f} |"
+    )
 
 
 def format_table(rep: Reproduction) -> str:
@@ -266,19 +297,25 @@ def format_report(rep: Reproduction, command: str, figures_rel: str) -> str:
     spread = rep.seeds_case1
     means = [s["mean"] for s in spread]
     stds = [s["std"] for s in spread]
-    var_lines = ["| case 2 variant (in-cycle) | M[Vk] | sigma[Vk] | As | Ex | P(Vk<=6) |",
-                 "|---|---|---|---|---|---|"]
+    var_lines = [
+        "| case 2 variant (in-cycle) | M[Vk] | sigma[Vk] | As | Ex | P(Vk<=6) |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, s in rep.variants.items():
         var_lines.append(_row(name, s))
     seed_lines = ["| seed | M[Vk] | sigma[Vk] | As | Ex | P(Vk<=6) |", "|---|---|---|---|---|---|"]
     for s in spread:
         seed_lines.append(_row(str(s["seed"]), s))
-    cycle_lines = ["| case | mean Vk in-cycle | mean Vk through env | P(Vk<=6) in-cycle | through env |",
-                   "|---|---|---|---|---|"]
+    cycle_lines = [
+        "| case | mean Vk in-cycle | mean Vk through env | P(Vk<=6) in-cycle | through env |",
+        "|---|---|---|---|---|",
+    ]
     for case in ("case1", "case2", "case3"):
         a, b = rep.in_cycle[case], rep.env[case]
-        cycle_lines.append(f"| {CASE_TITLES[case]} | {a['mean']:.3f} | {b['mean']:.3f} | "
-                           f"{a['p_soft_6']:.3f} | {b['p_soft_6']:.3f} |")
+        cycle_lines.append(
+            f"| {CASE_TITLES[case]} | {a['mean']:.3f} | {b['mean']:.3f} | "
+            f"{a['p_soft_6']:.3f} | {b['p_soft_6']:.3f} |"
+        )
     return f"""# Reproduction of the study's Monte Carlo experiment
 
 Generated by `{command}` (1000 scenarios of the test set unless stated; every figure below comes
@@ -288,20 +325,20 @@ from that run).
 
 S = 10.75 m^2 (a Falcon 9 first stage, 3.7 m across). With it, the free fall from (2000 m,
 160 m/s, 20 t) reaches the study's printed ignition height 488.06 m at
-{c['freefall_speed_at_printed_h_on']:.2f} m/s, against the printed 183.82 m/s (the S that matches
-exactly is {c['area_matching_printed_v_on']:.2f} m^2). But from the printed point (488.06 m,
-183.82 m/s) a burn at 305 kg/s stops the stage {c['stop_altitude_from_printed_point']:.1f} m above
-the ground ({c['landing_speed_from_printed_point_without_drag']:.1f} m/s at touchdown if drag is
+{c["freefall_speed_at_printed_h_on"]:.2f} m/s, against the printed 183.82 m/s (the S that matches
+exactly is {c["area_matching_printed_v_on"]:.2f} m^2). But from the printed point (488.06 m,
+183.82 m/s) a burn at 305 kg/s stops the stage {c["stop_altitude_from_printed_point"]:.1f} m above
+the ground ({c["landing_speed_from_printed_point_without_drag"]:.1f} m/s at touchdown if drag is
 ignored in the burn): the printed ignition height is not consistent with a
 zero-speed touchdown at 305 kg/s. Shooting on the switching point, as the study did, gives:
 
 | quantity | study | ours (shooting, in-cycle trigger) |
 |---|---|---|
-| ignition height h_on [m] | 488.0558 | {d['ignition_altitude']:.4f} |
-| ignition speed V_on [m/s] | 183.82 | {d['ignition_speed']:.3f} |
-| ignition time [s] | - | {d['ignition_time']:.4f} |
-| burn time [s] | about 4-5 | {d['burn_time']:.3f} |
-| fuel [kg] | - | {d['fuel_used']:.1f} |
+| ignition height h_on [m] | 488.0558 | {d["ignition_altitude"]:.4f} |
+| ignition speed V_on [m/s] | 183.82 | {d["ignition_speed"]:.3f} |
+| ignition time [s] | - | {d["ignition_time"]:.4f} |
+| burn time [s] | about 4-5 | {d["burn_time"]:.3f} |
+| fuel [kg] | - | {d["fuel_used"]:.1f} |
 
 Our V_on agrees with the printed one to 0.13 m/s; our h_on is 40 m lower. The likeliest reading is
 that the study's printed h_on came from a different (e.g. drag-free or differently scaled) burn
@@ -309,9 +346,9 @@ model than the one its V_on and its statistics rest on; we keep the equations as
 shooting result.
 
 On the env's 0.04 s grid the programme ignites at the boundary nearest the exact ignition (cycle
-{d['grid_ignition_cycle']}), triggered when the measured altitude falls to
-{d['grid_trigger_altitude']:.3f} m, with the flow re-shot to {d['grid_flow']:.3f} kg/s so that the
-nominal run lands at {d['grid_landing_speed']:.3f} m/s.
+{d["grid_ignition_cycle"]}), triggered when the measured altitude falls to
+{d["grid_trigger_altitude"]:.3f} m, with the flow re-shot to {d["grid_flow"]:.3f} kg/s so that the
+nominal run lands at {d["grid_landing_speed"]:.3f} m/s.
 
 ## The table
 
@@ -365,5 +402,5 @@ boundary. The env programme is re-shot on the grid, so the nominal run still lan
 ![speed of a strongly dispersed run]({figures_rel}/fig5_speed.png)
 
 The strongly dispersed run is {STRONG_SCENARIO} (case 2, in-cycle):
-it lands at {float(rep.strong_trace['landing_speed'][0]):.2f} m/s.
+it lands at {float(rep.strong_trace["landing_speed"][0]):.2f} m/s.
 """

@@ -1,4 +1,4 @@
-"""The Monte Carlo evaluation harness: fixed scenario sets, batched evaluation, the study's statistics.
+"""The Monte Carlo evaluation harness: fixed scenario sets, batched evaluation, the statistics.
 
 Every policy in the project is scored here, on the same seeded scenarios, through the batch that
 the vector envs step (:class:`softland_env.batch.StageBatch`, with a mask of the episodes still
@@ -21,7 +21,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -79,7 +79,9 @@ def make_scenarios(
 
 
 def scenarios_to_dicts(scenarios: np.ndarray) -> list[dict[str, float]]:
-    return [{k: float(row[i]) for i, k in enumerate(SCENARIO_KEYS)} for row in np.asarray(scenarios)]
+    return [
+        {k: float(row[i]) for i, k in enumerate(SCENARIO_KEYS)} for row in np.asarray(scenarios)
+    ]
 
 
 def scenarios_from_dicts(items: Sequence[Mapping[str, float]]) -> np.ndarray:
@@ -99,7 +101,9 @@ def load_scenario_file(path: str | os.PathLike) -> np.ndarray:
     except json.JSONDecodeError as exc:
         raise ValueError(f"scenario file {str(path)!r} is not valid JSON: {exc}") from None
     if not isinstance(items, list) or not items:
-        raise ValueError(f"scenario file {str(path)!r} must hold a non-empty JSON list of scenarios")
+        raise ValueError(
+            f"scenario file {str(path)!r} must hold a non-empty JSON list of scenarios"
+        )
     try:
         return scenarios_from_dicts(items)
     except ValueError as exc:
@@ -118,7 +122,12 @@ def moments(x: np.ndarray) -> dict[str, float]:
     x = np.asarray(x, dtype=np.float64)
     n = x.size
     if n == 0:
-        return {"mean": math.nan, "std": math.nan, "skewness": math.nan, "excess_kurtosis": math.nan}
+        return {
+            "mean": math.nan,
+            "std": math.nan,
+            "skewness": math.nan,
+            "excess_kurtosis": math.nan,
+        }
     mean = float(x.mean())
     d = x - mean
     mu2 = float(np.mean(d**2))
@@ -193,7 +202,9 @@ def summarize(
         out[key] = k / n if n else math.nan
         out[key + "_ci95"] = list(wilson_interval(k, n))
     qs = np.quantile(v, QUANTILES) if v.size else [math.nan] * len(QUANTILES)
-    out["quantiles"] = {f"q{int(q * 100):02d}": float(x) for q, x in zip(QUANTILES, qs)}
+    out["quantiles"] = {
+        f"q{int(q * 100):02d}": float(x) for q, x in zip(QUANTILES, qs, strict=True)
+    }
     out["p99"] = out["quantiles"]["q99"]
     out["max"] = float(v.max()) if v.size else math.nan
     out["fuel_mean"] = float(fuel.mean()) if n else math.nan
@@ -220,12 +231,19 @@ class _CallablePolicy:
         self.func = func
         self.batched = batched
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         if self.batched:
             return np.asarray(self.func(observation), dtype=np.float64).reshape(-1, 1), state
         return (
-            np.array([np.asarray(self.func(o), dtype=np.float64).reshape(-1)[0] for o in observation])
-            .reshape(-1, 1),
+            np.array(
+                [np.asarray(self.func(o), dtype=np.float64).reshape(-1)[0] for o in observation]
+            ).reshape(-1, 1),
             state,
         )
 
@@ -242,6 +260,7 @@ def as_policy(policy: Any) -> Any:
 
 
 # -- evaluation ----------------------------------------------------------------------------------
+
 
 @dataclass
 class EvaluationResult:
@@ -261,14 +280,14 @@ class EvaluationResult:
         return out
 
     def save(self, directory: str | os.PathLike, name: str = "evaluation") -> dict[str, Path]:
-        """Write ``NAME.csv`` (one row per episode) and ``NAME.json`` (summary and meta), atomically."""
+        """Write ``NAME.csv`` (a row per episode) and ``NAME.json`` (summary, meta), atomically."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         rows = self.rows()
         csv_path = directory / f"{name}.csv"
         json_path = directory / f"{name}.json"
 
-        def write_csv(f):
+        def write_csv(f: IO[str]) -> None:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
@@ -299,6 +318,7 @@ def evaluate(
     noise_seed: int = 0,
     same_speed_bound: bool = False,
     progress: bool = False,
+    summary: bool = True,
 ) -> EvaluationResult:
     """Fly ``policy`` on every scenario through the env's 0.04 s cycle, all as one batch.
 
@@ -327,6 +347,10 @@ def evaluate(
         (~1 ms per episode).
     progress:
         show a progress bar over the episodes.
+    summary:
+        ``False``: leave ``result.summary`` empty, for callers that reduce the records themselves
+        (:mod:`softland.campaign`); the summary's bootstrap interval costs ~0.14 s and ~160 MB
+        per 5000 episodes.
     """
     if scenarios is None:
         scenarios = make_scenarios()
@@ -336,7 +360,8 @@ def evaluate(
     if scenarios.ndim != 2 or scenarios.shape[1] != len(SCENARIO_KEYS) or scenarios.shape[0] < 1:
         raise ValueError(
             f"scenarios must be an (N, {len(SCENARIO_KEYS)}) array (or (N, 5): the study's five), "
-            f"N >= 1, columns {list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; got shape "
+            f"N >= 1, columns {list(SCENARIO_KEYS)}, or a non-empty list of scenario dicts; "
+            "got shape "
             f"{scenarios.shape}"
         )
     for j, key in enumerate(SCENARIO_KEYS):
@@ -399,7 +424,9 @@ def evaluate(
     if same_speed_bound:
         same, _trigger = bound_fuel(settings, scenarios, landing_speed=records["landing_speed"])
         records["fuel_same_speed_bound"] = same
-    summary = summarize(records["landing_speed"], records["fuel_used"], fuel_bound, same)
-    summary["return_mean"] = float(episode_return.mean())
+    stats: dict[str, Any] = {}
+    if summary:
+        stats = summarize(records["landing_speed"], records["fuel_used"], fuel_bound, same)
+        stats["return_mean"] = float(episode_return.mean())
     meta = {"episodes": n, "params": settings.as_dict()}
-    return EvaluationResult(records=records, scenarios=scenarios, summary=summary, meta=meta)
+    return EvaluationResult(records=records, scenarios=scenarios, summary=stats, meta=meta)

@@ -30,14 +30,18 @@ def _fuel(summary: Mapping[str, Any]) -> float:
     raise KeyError(f"summary has none of {FUEL_KEYS}")
 
 
-def _by_scale(summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any]) -> list[Mapping[str, Any]]:
+def _by_scale(
+    summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any],
+) -> list[Mapping[str, Any]]:
     """The summaries in increasing scale; a single summary (it has ``p_soft_2``) stands alone."""
     if "p_soft_2" in summaries:
-        return [summaries]  # type: ignore[list-item]
-    return [summaries[k] for k in sorted(summaries, key=float)]  # type: ignore[index]
+        return [summaries]
+    return [summaries[k] for k in sorted(summaries, key=float)]
 
 
-def rank_key(summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any]) -> tuple[float, float, float]:
+def rank_key(
+    summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any],
+) -> tuple[float, float, float]:
     """Sort key (ascending = best first) of one harness summary or of ``{scale: summary}``."""
     ordered = _by_scale(summaries)
     worst = min(float(s["p_soft_2"]) for s in ordered)

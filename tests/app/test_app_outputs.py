@@ -206,7 +206,11 @@ def test_leaderboard_entries_come_from_the_registry():
 
 def test_registry_names_and_unknown_policy():
     assert registry.policy_names() == (
-        "open-loop", "lqr", "guidance", "filtered-guidance", *agents.available()
+        "open-loop",
+        "lqr",
+        "guidance",
+        "filtered-guidance",
+        *agents.available(),
     )
     with pytest.raises(ValueError, match="unknown policy 'lqr \\(no mass scatter\\)'"):
         registry.make_policy("lqr (no mass scatter)")  # a leaderboard row, not a policy by itself
@@ -283,15 +287,22 @@ def test_console_script_points_at_the_application():
 def test_leaderboard_orders_entries_by_the_robust_rule():
     """The leaderboard sorts with softland_env.scoring.rank_key over all its scales (a policy
     that is perfect at x1 but fails at x3 ranks below one that holds at x3), references last."""
+
     def s(p2, fuel):
         return {"p_soft_2": p2, "p_soft_6": 1.0, "mean": 1.0, "fuel_same_speed_ratio": fuel}
 
-    fragile = leaderboard.Entry("fragile", "agent", None,
-                                results={1.0: s(1.0, 1.00), 2.0: s(0.98, 1.0), 3.0: s(0.89, 1.0)})
-    robust = leaderboard.Entry("robust", "baseline", None,
-                               results={1.0: s(1.0, 1.03), 2.0: s(1.0, 1.03), 3.0: s(1.0, 1.03)})
-    reference = leaderboard.Entry("ref", "reference", None,
-                                  results={1.0: s(1.0, 0.9), 2.0: s(1.0, 0.9), 3.0: s(1.0, 0.9)})
+    fragile = leaderboard.Entry(
+        "fragile", "agent", None, results={1.0: s(1.0, 1.00), 2.0: s(0.98, 1.0), 3.0: s(0.89, 1.0)}
+    )
+    robust = leaderboard.Entry(
+        "robust",
+        "baseline",
+        None,
+        results={1.0: s(1.0, 1.03), 2.0: s(1.0, 1.03), 3.0: s(1.0, 1.03)},
+    )
+    reference = leaderboard.Entry(
+        "ref", "reference", None, results={1.0: s(1.0, 0.9), 2.0: s(1.0, 0.9), 3.0: s(1.0, 0.9)}
+    )
     ordered = sorted([reference, fragile, robust], key=leaderboard.rank_key)
     assert [e.name for e in ordered] == ["robust", "fragile", "ref"]
 
@@ -303,7 +314,9 @@ def test_registry_is_keyed_by_env():
     shipped = agents.available()
     assert registry.agents_for("SoftLanding-v0") == shipped  # every shipped card is v0's
     assert registry.agents_for(hard) == []
-    with pytest.raises(ValueError, match=r"no shipped agent 'ppo' for SoftLandingHard-v0.*none.*ppo@SoftLanding-v0"):
+    with pytest.raises(
+        ValueError, match=r"no shipped agent 'ppo' for SoftLandingHard-v0.*none.*ppo@SoftLanding-v0"
+    ):
         registry.make_policy("ppo", env_id=hard)
     assert registry.make_policy("ppo@SoftLanding-v0", env_id=hard) is not None
     names = [s.name for s in registry.entries(env_id=hard)]

@@ -18,17 +18,24 @@ from softland_env.scoring import rank_key
 def test_no_policy_beats_the_same_speed_bound(params):
     """Every episode of every classical policy, on v0 and on Hard: fuel >= the bound of a
     touchdown at the speed it reached, to float tolerance (the bound is the optimum)."""
-    scenarios = make_scenarios(60, split="validation", dispersion=dict(params.dispersion),
-                               dispersion_scale=2.0)
+    scenarios = make_scenarios(
+        60, split="validation", dispersion=dict(params.dispersion), dispersion_scale=2.0
+    )
     checked = 0
-    for policy in (GuidancePolicy(params), LQRPolicy(params), OpenLoopPolicy(params),
-                   GuidancePolicy(params, ignition_margin=0.8)):
+    for policy in (
+        GuidancePolicy(params),
+        LQRPolicy(params),
+        OpenLoopPolicy(params),
+        GuidancePolicy(params, ignition_margin=0.8),
+    ):
         r = evaluate(policy, scenarios, params=params, same_speed_bound=True)
         rec = r.records
         landed = np.isfinite(rec["landing_speed"])
         fuel, bound = rec["fuel_used"][landed], rec["fuel_same_speed_bound"][landed]
         assert np.all(fuel >= bound - 1e-6 * np.maximum(bound, 1.0)), (
-            type(policy).__name__, float((fuel - bound).min()))
+            type(policy).__name__,
+            float((fuel - bound).min()),
+        )
         checked += int(landed.sum())
         assert r.summary["fuel_same_speed_ratio"] >= 1.0 - 1e-9
     assert checked >= 200
@@ -50,23 +57,59 @@ def test_same_speed_bound_falls_with_the_landing_speed_and_matches_zero():
 
 
 def _summary(p2: float, fuel: float, mean: float = 1.0) -> dict:
-    return {"p_soft_2": p2, "p_soft_6": 1.0, "mean": mean, "fuel_same_speed_ratio": fuel,
-            "fuel_bound_ratio": fuel - 0.01, "fuel_mean": 1500.0}
+    return {
+        "p_soft_2": p2,
+        "p_soft_6": 1.0,
+        "mean": mean,
+        "fuel_same_speed_ratio": fuel,
+        "fuel_bound_ratio": fuel - 0.01,
+        "fuel_mean": 1500.0,
+    }
 
 
 def test_ranking_rule_on_a_constructed_table():
     """Worst P2 over the scales first, then P2 at x1, then fuel at equal speed at x1."""
     table = {
-        "robust-but-thirsty": {1.0: _summary(1.0, 1.05), 2.0: _summary(0.999, 1.05), 3.0: _summary(0.99, 1.05)},
-        "frugal-but-fragile": {1.0: _summary(1.0, 1.01), 2.0: _summary(0.98, 1.01), 3.0: _summary(0.90, 1.01)},
-        "robust-and-frugal": {1.0: _summary(1.0, 1.02), 2.0: _summary(0.999, 1.02), 3.0: _summary(0.99, 1.02)},
-        "robust-less-at-x1": {1.0: _summary(0.995, 1.00), 2.0: _summary(0.995, 1.00), 3.0: _summary(0.99, 1.00)},
-        "never-soft": {1.0: _summary(0.0, 0.0, mean=30.0), 2.0: _summary(0.0, 0.0), 3.0: _summary(0.0, 0.0)},
-        "never-soft-slower": {1.0: _summary(0.0, 0.5, mean=10.0), 2.0: _summary(0.0, 0.5), 3.0: _summary(0.0, 0.5)},
+        "robust-but-thirsty": {
+            1.0: _summary(1.0, 1.05),
+            2.0: _summary(0.999, 1.05),
+            3.0: _summary(0.99, 1.05),
+        },
+        "frugal-but-fragile": {
+            1.0: _summary(1.0, 1.01),
+            2.0: _summary(0.98, 1.01),
+            3.0: _summary(0.90, 1.01),
+        },
+        "robust-and-frugal": {
+            1.0: _summary(1.0, 1.02),
+            2.0: _summary(0.999, 1.02),
+            3.0: _summary(0.99, 1.02),
+        },
+        "robust-less-at-x1": {
+            1.0: _summary(0.995, 1.00),
+            2.0: _summary(0.995, 1.00),
+            3.0: _summary(0.99, 1.00),
+        },
+        "never-soft": {
+            1.0: _summary(0.0, 0.0, mean=30.0),
+            2.0: _summary(0.0, 0.0),
+            3.0: _summary(0.0, 0.0),
+        },
+        "never-soft-slower": {
+            1.0: _summary(0.0, 0.5, mean=10.0),
+            2.0: _summary(0.0, 0.5),
+            3.0: _summary(0.0, 0.5),
+        },
     }
     order = sorted(table, key=lambda name: rank_key(table[name]))
-    assert order == ["robust-and-frugal", "robust-but-thirsty", "robust-less-at-x1",
-                     "frugal-but-fragile", "never-soft-slower", "never-soft"]
+    assert order == [
+        "robust-and-frugal",
+        "robust-but-thirsty",
+        "robust-less-at-x1",
+        "frugal-but-fragile",
+        "never-soft-slower",
+        "never-soft",
+    ]
     # one summary alone ranks as a table of one scale; the scales are sorted numerically
     assert rank_key(table["robust-and-frugal"][1.0]) == (-1.0, -1.0, 1.02)
     assert rank_key({"3.0": _summary(0.5, 1.0), "1.0": _summary(0.9, 1.2)}) == (-0.5, -0.9, 1.2)
@@ -77,8 +120,11 @@ def test_ranking_rule_on_a_constructed_table():
 
 
 def test_summary_reports_the_same_speed_ratio():
-    s = summarize(np.array([0.0, 1.0, 200.0]), np.array([1500.0, 1490.0, 0.0]),
-                  same_speed_bound=np.array([1450.0, 1480.0, 0.0]))
+    s = summarize(
+        np.array([0.0, 1.0, 200.0]),
+        np.array([1500.0, 1490.0, 0.0]),
+        same_speed_bound=np.array([1450.0, 1480.0, 0.0]),
+    )
     assert s["fuel_same_speed_ratio"] == pytest.approx(np.mean([1500 / 1450, 1490 / 1480, 1.0]))
 
 

@@ -1,0 +1,173 @@
+"""Multi-seed training and the hyperparameter search on Ray Tune, and the RLlib example
+(softland.sweeps, examples/rllib_ppo.py).
+
+The tests that start Ray share one local Ray session (``ray.init(num_cpus=2)``) and run a few
+thousand steps each; together about 45 s on the 2-core machine.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from softland.sweeps import (
+    iqm,
+    objective,
+    parse_seeds,
+    stratified_bootstrap_ci,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+# -- statistics (no Ray) ----------------------------------------------------------------------------
+
+
+def test_iqm_is_scipy_trimmed_mean():
+    scipy_stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(1)
+    for n in range(1, 12):
+        x = rng.normal(size=(n, 3))
+        assert iqm(x) == pytest.approx(scipy_stats.trim_mean(x, 0.25, axis=None), abs=1e-12)
+    assert iqm([0.2, 1.0, 0.9, 0.95, 0.0]) == pytest.approx((0.2 + 0.9 + 0.95) / 3)
+
+
+def test_stratified_bootstrap_interval():
+    x = np.array([0.9, 1.0, 0.95, 0.7, 1.0])
+    lo, hi = stratified_bootstrap_ci(x, reps=20_000)
+    assert lo <= iqm(x) <= hi and 0.7 <= lo < hi <= 1.0
+    assert stratified_bootstrap_ci(x, reps=20_000) == (lo, hi)  # seeded
+    assert stratified_bootstrap_ci(np.full(4, 0.5), reps=1000) == (0.5, 0.5)
+    # stratified: a (runs, tasks) matrix is resampled within each column, never across
+    two = np.array([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+    assert stratified_bootstrap_ci(two, reps=2000) == (0.5, 0.5)
+
+
+def test_bootstrap_against_rliable_when_it_imports():
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except Exception as exc:  # rliable 1.2 pins arch<8, and arch 7.2 fails to import on pandas 3
+        pytest.skip(f"rliable does not import here: {type(exc).__name__}: {exc}")
+    rng = np.random.default_rng(3)
+    x = rng.uniform(size=(5, 3))
+    np.random.seed(0)
+    pe, ie = rly.get_interval_estimates(
+        {"a": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=50_000
+    )
+    assert iqm(x) == pytest.approx(pe["a"][0], abs=1e-12)
+    lo, hi = stratified_bootstrap_ci(x)
+    assert lo == pytest.approx(ie["a"][0, 0], abs=0.01) and hi == pytest.approx(ie["a"][1, 0], abs=0.01)
+
+
+def test_parse_seeds_and_objective():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("0-2,7") == [0, 1, 2, 7] and parse_seeds("3") == [3]
+    for bad in ("", "4-1", "a", "1,1", "-1"):
+        with pytest.raises(ValueError):
+            parse_seeds(bad)
+    assert objective({"p_soft_2": 1.0, "fuel_same_speed_ratio": 1.05}) == pytest.approx(0.995)
+    assert objective({"p_soft_2": 0.5, "fuel_same_speed_ratio": float("inf")}) == pytest.approx(0.4)
+    assert objective({"p_soft_2": 0.5, "fuel_same_speed_ratio": 0.9}) == 0.5
+
+
+# -- on a local Ray cluster -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.tune")
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    if started:
+        ray.shutdown()
+
+
+@pytest.fixture
+def tiny_recipe(tmp_path):
+    """The shipped PPO recipe with a tiny net and rollout; no initial action bias, so that the
+    engine is lit at random and the scores differ between seeds."""
+    from agents.config import load_hyperparams
+
+    hp = load_hyperparams("ppo")
+    hp.update(n_envs=4, n_steps=256, batch_size=256, n_epochs=2, callback=[])
+    hp["policy_kwargs"] = {"log_std_init": -1.0, "net_arch": {"pi": [16, 16], "vf": [16, 16]}}
+    path = tmp_path / "tiny.yml"
+    path.write_text(yaml.safe_dump({"SoftLanding-v0": hp}))
+    return path
+
+
+@pytest.mark.slow
+def test_two_seed_tune_run_writes_report(ray_local, tiny_recipe, tmp_path, capsys):
+    from softland.cli import main
+
+    out = tmp_path / "seeds"
+    common = ["--algo", "ppo", "--config", str(tiny_recipe), "--total-timesteps", "3072",
+              "--eval-freq", "1024", "--eval-episodes", "20", "--checkpoint-freq", "0",
+              "--no-progress", "--report-episodes", "20"]  # fmt: skip
+    argv = ["train", *common, "--seeds", "0-1", "--backend", "ray", "--output-dir", str(out)]
+    assert main(argv) == 0
+    report = json.loads((out / "seeds_report.json").read_text())
+    md = (out / "seeds_report.md").read_text()
+    assert report["seeds"] == [0, 1] and report["timesteps"] == [3072, 3072]
+    assert report["backend"] == "ray" and "--backend ray" in report["command"]
+    for key in ("p_soft_2", "fuel_same_speed_ratio", "fuel_bound_ratio"):
+        for scale in ("x1", "x2", "x3"):
+            a = report["aggregate"][f"{key}_{scale}"]
+            assert len(a["values"]) == 2
+            if a["iqm"] is not None:
+                assert a["ci95"][0] <= a["iqm"] <= a["ci95"][1]
+    assert "P(Vk <= 2 m/s) x3" in md and "IQM" in md
+    for seed in (0, 1):
+        run = json.loads((out / f"seed_{seed}" / "run.json").read_text())
+        assert run["seed"] == seed and run["torch_threads"] == 1
+        assert (out / f"seed_{seed}" / "best_model.zip").is_file()
+    # deterministic: seed 1 trained again here, without Ray, scores the same, number for number
+    local = tmp_path / "local"
+    argv = ["train", *common, "--seeds", "1", "--output-dir", str(local)]
+    assert main(argv) == 0
+    again = json.loads((local / "seeds_report.json").read_text())
+    assert again["per_seed"][0]["scores"] == report["per_seed"][1]["scores"]
+
+
+@pytest.mark.slow
+def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_path, capsys):
+    from softland.cli import main
+
+    study = tmp_path / "study.db"
+    argv = ["tune", "--algo", "ppo", "--trials", "2", "--config", str(tiny_recipe),
+            "--timesteps", "2048", "--eval-freq", "1024", "--eval-episodes", "20",
+            "--study-file", str(study), "--sampler-seed", "0",
+            "--output-dir", str(tmp_path / "tune")]  # fmt: skip
+    assert main(argv) == 0
+    first = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
+    assert study.is_file() and first["trials_before"] == 0 and first["trials_after"] == 2
+    assert first["errors"] == [] and first["best"] is not None
+    assert all(t["intermediate"] for t in first["trials"])  # the validation scores on the way
+    assert main(argv) == 0  # the same study file: the study goes on
+    second = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
+    assert second["trials_before"] == 2 and second["trials_after"] == 4
+    assert [t["number"] for t in second["trials"]] == [0, 1, 2, 3]
+    assert (tmp_path / "tune" / "best.yml").is_file()
+    assert "2 -> 4 trials" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_rllib_example_smoke(ray_local):
+    pytest.importorskip("ray.rllib")
+    spec = importlib.util.spec_from_file_location("rllib_ppo", ROOT / "examples" / "rllib_ppo.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    out = example.run(
+        4096, envs_per_runner=8, env_runners=0, eval_episodes=20,
+        train_batch=2048, minibatch=256, epochs=1, hidden=(16, 16),
+    )  # fmt: skip
+    assert out["steps"] >= 4096 and out["iterations"] == 2
+    assert out["vector_env"] == "SoftLandingVectorEnv"  # the env's own vector env, not Sync
+    assert out["validation"]["episodes"] == 20
