@@ -40,7 +40,7 @@ import shlex
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ FUEL_WEIGHT = 0.1
 INSTALL_HINT = "needs the distributed extras: pip install 'softland[distributed]'"
 
 
-# -- statistics over seeds: rliable's IQM and stratified bootstrap ----------------------------------
+# -- statistics over seeds: rliable's IQM and stratified bootstrap ---------------------------------
 
 
 def iqm(scores: np.ndarray) -> float:
@@ -137,7 +137,7 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-# -- scoring a model on the validation set -----------------------------------------------------------
+# -- scoring a model on the validation set ---------------------------------------------------------
 
 
 def _scale_key(scale: float) -> str:
@@ -190,7 +190,7 @@ def objective(summary: Mapping[str, float]) -> float:
     return float(summary["p_soft_2"]) - FUEL_WEIGHT * min(max(excess, 0.0), 1.0)
 
 
-# -- Ray ----------------------------------------------------------------------------------------------
+# -- Ray -------------------------------------------------------------------------------------------
 
 
 def _import_ray():
@@ -235,7 +235,7 @@ def _one_thread() -> None:
     numba.set_num_threads(1)
 
 
-# -- multi-seed training -------------------------------------------------------------------------------
+# -- multi-seed training ---------------------------------------------------------------------------
 
 
 def parse_seeds(text: str | Iterable[int]) -> list[int]:
@@ -469,7 +469,7 @@ def format_seeds_report(report: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-# -- hyperparameter search: Optuna's TPE through Ray Tune ----------------------------------------------
+# -- hyperparameter search: Optuna's TPE through Ray Tune ------------------------------------------
 
 
 def ppo_space() -> dict[str, Any]:
@@ -625,7 +625,10 @@ def tune_search(
             space=SEARCH_SPACES[args.algo](),
             metric="score",
             mode="max",
-            sampler=optuna.samplers.TPESampler(seed=sampler_seed),
+            # offset by the trials already there: a resumed study does not replay the same draws
+            sampler=optuna.samplers.TPESampler(
+                seed=None if sampler_seed is None else sampler_seed + before
+            ),
             study_name=name,
             storage=storage,
         )
@@ -679,6 +682,19 @@ def tune_search(
         "trials_after": len(study.trials),
         "new_trials": trials,
         "errors": [str(e) for e in grid.errors],
+        # this run's trials: ASHA stopped those with fewer steps than timesteps_per_trial (they
+        # enter the study as COMPLETE with their last intermediate score: Tune's OptunaSearch)
+        "this_run": [
+            {
+                "trial_id": r.metrics.get("trial_id"),
+                "timesteps": r.metrics.get("timesteps"),
+                "score": r.metrics.get("score"),
+                "stopped_early": int(r.metrics.get("timesteps") or 0) < total,
+                "config": r.config,
+            }
+            for r in grid
+            if r.metrics
+        ],
         "wall_time_s": wall,
         "command": command,
         "best": None
@@ -700,7 +716,12 @@ def tune_search(
         from softland_env import ENV_ID
 
         best_hp = apply_params(hp, best.params)
-        write_text(run_dir / "best.yml", yaml.safe_dump({ENV_ID: best_hp}, sort_keys=False))
+        header = (
+            f"# softland tune: the recipe with trial {best.number} of study {name!r} "
+            f"(score {best.value:.4f} after {total} steps per trial)\n"
+        )
+        text = header + yaml.safe_dump({ENV_ID: best_hp}, sort_keys=False)
+        write_text(run_dir / "best.yml", text)
     return report
 
 
@@ -711,21 +732,24 @@ def _n_trials(optuna: Any, storage: Any, name: str) -> int:
         return 0
 
 
-# -- command lines (called by softland.cli) -------------------------------------------------------------
+# -- command lines (called by softland.cli) --------------------------------------------------------
 
 
 def distributed_options(parser: Any) -> None:
     """--backend, --workers, --address (shared by ``softland train --seeds`` and ``tune``)."""
     parser.add_argument(
-        "--workers", type=int, default=None,
+        "--workers",
+        type=int,
+        default=None,
         help="trials at once, 1 CPU each (default: every CPU; without --address, a local Ray "
         "with this many CPUs)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--address", default=None,
+        "--address",
+        default=None,
         help="a running Ray cluster (ray start --head; 'auto' or HOST:PORT); default: start Ray "
         "locally",
-    )  # fmt: skip
+    )
 
 
 def seeds_parser():
@@ -735,19 +759,24 @@ def seeds_parser():
     p = argparse.ArgumentParser(prog="softland train", add_help=False, allow_abbrev=False)
     g = p.add_argument_group("several seeds (softland.sweeps)")
     g.add_argument(
-        "--seeds", default=None,
+        "--seeds",
+        default=None,
         help="train these seeds (0-4, 0,2,7) into OUTPUT_DIR/seed_<s> and write "
         "OUTPUT_DIR/seeds_report.{json,md}: IQM and 95 %% stratified bootstrap interval over "
         "seeds of the validation scores at x1, x2, x3",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--backend", choices=("local", "ray"), default="local",
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
         help="ray: the seeds as Ray Tune trials; local: one after another",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--report-episodes", type=int, default=REPORT_EPISODES,
+        "--report-episodes",
+        type=int,
+        default=REPORT_EPISODES,
         help="validation scenarios per scale in the report",
-    )  # fmt: skip
+    )
     distributed_options(g)
     return p
 
@@ -759,18 +788,17 @@ def train_main(argv: Sequence[str]) -> int:
     argv = list(argv)
     extra = seeds_parser()
     if "-h" in argv or "--help" in argv:
-        try:
+        with suppress(SystemExit):
             parse_args(["--help"])
-        except SystemExit:
-            pass
         extra.print_help()
         return 0
     ours, rest = extra.parse_known_args(argv)
     multi = ours.seeds is not None or ours.backend == "ray"
     if not multi:
         if ours.workers is not None or ours.address is not None:
-            print("softland train: --workers/--address need --seeds or --backend ray",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                "softland train: --workers/--address need --seeds or --backend ray", file=sys.stderr
+            )
             return 2
         from agents.train import main
 
@@ -801,25 +829,37 @@ def tune_main(argv: Sequence[str]) -> int:
     from agents.train import TrainArgs
 
     p = argparse.ArgumentParser(
-        prog="softland tune", allow_abbrev=False,
+        prog="softland tune",
+        allow_abbrev=False,
         description="hyperparameter search: Optuna's TPE through Ray Tune, ASHA pruning on "
         "intermediate validation scores, the study in an SQLite file (run again to continue it)",
-    )  # fmt: skip
+    )
     p.add_argument("--algo", choices=sorted(SEARCH_SPACES), default="ppo")
     p.add_argument("--trials", type=int, required=True, help="new trials in this run")
-    p.add_argument("--study-file", default=None,
-                   help="Optuna storage: an SQLite file (default OUTPUT_DIR/study.db) or a "
-                   "database URL")  # fmt: skip
+    p.add_argument(
+        "--study-file",
+        default=None,
+        help="Optuna storage: an SQLite file (default OUTPUT_DIR/study.db) or a database URL",
+    )
     p.add_argument("--study-name", default=None, help="default <algo>-SoftLanding-v0")
-    p.add_argument("--timesteps", type=int, default=None,
-                   help="env steps per trial (default: the recipe's n_timesteps)")  # fmt: skip
-    p.add_argument("--config", default=None, help="the recipe (default agents/hyperparams/ALGO.yml)")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="env steps per trial (default: the recipe's n_timesteps)",
+    )
+    p.add_argument(
+        "--config", default=None, help="the recipe (default agents/hyperparams/ALGO.yml)"
+    )
     p.add_argument("--n-envs", type=int, default=None)
     p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
     p.add_argument("--sampler-seed", type=int, default=None, help="seed of the TPE sampler")
-    p.add_argument("--eval-freq", type=int, default=None,
-                   help="steps between intermediate validation scores (default a quarter of the "
-                   "run)")  # fmt: skip
+    p.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help="steps between intermediate validation scores (default a quarter of the run)",
+    )
     p.add_argument("--eval-episodes", type=int, default=200)
     p.add_argument("--output-dir", default=None, help="default runs/tune-<algo>")
     distributed_options(p)

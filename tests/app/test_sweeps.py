@@ -7,6 +7,7 @@ thousand steps each; together about 45 s on the 2-core machine.
 
 import importlib.util
 import json
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from softland.sweeps import (
 ROOT = Path(__file__).resolve().parents[2]
 
 
-# -- statistics (no Ray) ----------------------------------------------------------------------------
+# -- statistics (no Ray) ---------------------------------------------------------------------------
 
 
 def test_iqm_is_scipy_trimmed_mean():
@@ -54,13 +55,14 @@ def test_bootstrap_against_rliable_when_it_imports():
         pytest.skip(f"rliable does not import here: {type(exc).__name__}: {exc}")
     rng = np.random.default_rng(3)
     x = rng.uniform(size=(5, 3))
-    np.random.seed(0)
+    np.random.seed(0)  # noqa: NPY002  (rliable draws from numpy's global generator)
     pe, ie = rly.get_interval_estimates(
         {"a": x}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=50_000
     )
     assert iqm(x) == pytest.approx(pe["a"][0], abs=1e-12)
     lo, hi = stratified_bootstrap_ci(x)
-    assert lo == pytest.approx(ie["a"][0, 0], abs=0.01) and hi == pytest.approx(ie["a"][1, 0], abs=0.01)
+    assert lo == pytest.approx(ie["a"][0, 0], abs=0.01)
+    assert hi == pytest.approx(ie["a"][1, 0], abs=0.01)
 
 
 def test_parse_seeds_and_objective():
@@ -74,7 +76,7 @@ def test_parse_seeds_and_objective():
     assert objective({"p_soft_2": 0.5, "fuel_same_speed_ratio": 0.9}) == 0.5
 
 
-# -- on a local Ray cluster -------------------------------------------------------------------------
+# -- on a local Ray cluster ------------------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
@@ -108,14 +110,17 @@ def test_two_seed_tune_run_writes_report(ray_local, tiny_recipe, tmp_path, capsy
     from softland.cli import main
 
     out = tmp_path / "seeds"
-    common = ["--algo", "ppo", "--config", str(tiny_recipe), "--total-timesteps", "3072",
-              "--eval-freq", "1024", "--eval-episodes", "20", "--checkpoint-freq", "0",
-              "--no-progress", "--report-episodes", "20"]  # fmt: skip
+    common = [
+        "--config",
+        str(tiny_recipe),
+        *shlex.split("--algo ppo --total-timesteps 2048 --eval-freq 1024 --eval-episodes 20"),
+        *shlex.split("--checkpoint-freq 0 --no-progress --report-episodes 20"),
+    ]
     argv = ["train", *common, "--seeds", "0-1", "--backend", "ray", "--output-dir", str(out)]
     assert main(argv) == 0
     report = json.loads((out / "seeds_report.json").read_text())
     md = (out / "seeds_report.md").read_text()
-    assert report["seeds"] == [0, 1] and report["timesteps"] == [3072, 3072]
+    assert report["seeds"] == [0, 1] and report["timesteps"] == [2048, 2048]
     assert report["backend"] == "ray" and "--backend ray" in report["command"]
     for key in ("p_soft_2", "fuel_same_speed_ratio", "fuel_bound_ratio"):
         for scale in ("x1", "x2", "x3"):
@@ -141,10 +146,15 @@ def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_
     from softland.cli import main
 
     study = tmp_path / "study.db"
-    argv = ["tune", "--algo", "ppo", "--trials", "2", "--config", str(tiny_recipe),
-            "--timesteps", "2048", "--eval-freq", "1024", "--eval-episodes", "20",
-            "--study-file", str(study), "--sampler-seed", "0",
-            "--output-dir", str(tmp_path / "tune")]  # fmt: skip
+    argv = [
+        *shlex.split("tune --algo ppo --trials 2 --timesteps 2048 --eval-freq 1024"),
+        *shlex.split("--eval-episodes 20 --sampler-seed 0 --config"),
+        str(tiny_recipe),
+        "--study-file",
+        str(study),
+        "--output-dir",
+        str(tmp_path / "tune"),
+    ]
     assert main(argv) == 0
     first = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
     assert study.is_file() and first["trials_before"] == 0 and first["trials_after"] == 2
@@ -154,6 +164,8 @@ def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_
     second = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
     assert second["trials_before"] == 2 and second["trials_after"] == 4
     assert [t["number"] for t in second["trials"]] == [0, 1, 2, 3]
+    params = [tuple(sorted(t["params"].items())) for t in second["trials"]]
+    assert len(set(params)) == 4  # the resumed study draws new suggestions, not the same again
     assert (tmp_path / "tune" / "best.yml").is_file()
     assert "2 -> 4 trials" in capsys.readouterr().out
 
@@ -165,9 +177,15 @@ def test_rllib_example_smoke(ray_local):
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
     out = example.run(
-        4096, envs_per_runner=8, env_runners=0, eval_episodes=20,
-        train_batch=2048, minibatch=256, epochs=1, hidden=(16, 16),
-    )  # fmt: skip
+        4096,
+        envs_per_runner=8,
+        env_runners=0,
+        eval_episodes=20,
+        train_batch=2048,
+        minibatch=256,
+        epochs=1,
+        hidden=(16, 16),
+    )
     assert out["steps"] >= 4096 and out["iterations"] == 2
     assert out["vector_env"] == "SoftLandingVectorEnv"  # the env's own vector env, not Sync
     assert out["validation"]["episodes"] == 20
