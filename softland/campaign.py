@@ -439,9 +439,8 @@ def fly_block(policy: Any, spec: CampaignSpec, b: int) -> tuple[np.ndarray, np.n
         summary=False,
     )
     rec = result.records
-    return block_stats(rec["landing_speed"], rec["fuel_used"], rec["episode_return"], bound), rec[
-        "landing_speed"
-    ].astype(np.float32)
+    row = block_stats(rec["landing_speed"], rec["fuel_used"], rec["episode_return"], bound)
+    return row, rec["landing_speed"].astype(np.float32)
 
 
 def block_stats(
@@ -635,8 +634,9 @@ def summarize_campaign(
 def _top_indices(v: np.ndarray, k: int) -> np.ndarray:
     """The indices of the ``k`` highest landing speeds (not landed first), highest first."""
     key = np.where(np.isfinite(v), v, np.inf)
-    idx = np.argpartition(key, key.size - k)[key.size - k :]
-    return idx[np.lexsort((idx, -key[idx]))]
+    threshold = np.partition(key, key.size - k)[key.size - k]  # one copy, no index array
+    idx = np.flatnonzero(key >= threshold)
+    return idx[np.lexsort((idx, -key[idx]))][:k]
 
 
 # -- the campaign ----------------------------------------------------------------------------------
@@ -851,6 +851,8 @@ def run_campaign(
         fuel_bound=fuel_bound,
         params=params,
     )
+    if isinstance(policy, str):
+        _check_policy_name(policy)  # here, not after the workers have started
     directory = Path(output_dir) if output_dir is not None else None
     if directory is not None:
         _prepare_output(directory, spec, resume)
@@ -962,6 +964,16 @@ def run_campaign(
     )
 
 
+def _check_policy_name(name: str) -> None:
+    from softland.registry import policy_names
+
+    if name not in policy_names() and not name.endswith(".zip") and not Path(name).exists():
+        raise ValueError(
+            f"unknown policy {name!r}: use one of {list(policy_names())} or the path of a "
+            "saved SB3 model (.zip)"
+        )
+
+
 def _strict(obj: Any) -> Any:
     """NaN and infinities as null: strict JSON."""
     if isinstance(obj, float) and not math.isfinite(obj):
@@ -1036,18 +1048,21 @@ def _run_ray(
         spec_ref = ray.put(spec)
         pending: dict[Any, int] = {}
         queue = list(todo)
-        first_result_s = None
+        first_result_s = first_shard_s = None
         try:
             while queue or pending:
                 while queue and len(pending) < limit:
                     s = queue.pop(0)
                     pending[task.remote(spec_ref, s)] = s
-                ready, _ = ray.wait(list(pending), num_returns=1)
+                # with a timeout: Ctrl-C is seen between waits (a wait without one blocks it)
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
                 for ref in ready:
                     pending.pop(ref)
-                    accept(ray.get(ref), fresh=True)
+                    result = ray.get(ref)
+                    accept(result, fresh=True)
                     if first_result_s is None:
                         first_result_s = time.perf_counter() - t0
+                        first_shard_s = result["worker"]["shard_s"]
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)
@@ -1056,7 +1071,10 @@ def _run_ray(
             "ray_init_s": init_s,
             "ray_cpus": cpus,
             "ray_workers": limit,
+            # from the start to the first shard back, and that shard's own flying time: the
+            # difference is the start-up (ray.init, worker processes, imports, kernels)
             "ray_first_result_s": first_result_s,
+            "ray_first_shard_s": first_shard_s,
             "ray_address": address,
         }
     finally:

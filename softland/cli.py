@@ -46,7 +46,8 @@ def _clean(obj: Any) -> Any:
 #: results/ were made so), which the suffix keeps.
 OUTPUT_OPTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "leaderboard": (
-        ("episodes", "scales", "no_agents", "policy", "env", "no_frontier"), ("--no-progress",)
+        ("episodes", "scales", "no_agents", "policy", "env", "no_frontier"),
+        ("--no-progress",),
     ),
     "reproduce": (("episodes", "seed"), ()),
 }
@@ -117,31 +118,57 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         scenarios = load_scenario_file(args.scenario_file)
     else:
         scenarios = make_scenarios(
-            args.episodes, split=args.split, seed=args.seed, dispersion_scale=args.dispersion_scale,
+            args.episodes,
+            split=args.split,
+            seed=args.seed,
+            dispersion_scale=args.dispersion_scale,
             dispersion=dict(params.dispersion),
         )
     policy = make_policy(args.policy, params, env_id=args.env)
     bound, _ = fuel_bound(params, scenarios)
-    result = evaluate(policy, scenarios, params=params, fuel_bound=bound, noise_seed=args.noise_seed,
-                      progress=not args.json and not args.no_progress)
-    result.meta.update({"policy": args.policy, "env": args.env, "split": args.split, "seed": args.seed,
-                        "dispersion_scale": args.dispersion_scale,
-                        "scenario_file": args.scenario_file})
+    result = evaluate(
+        policy,
+        scenarios,
+        params=params,
+        fuel_bound=bound,
+        noise_seed=args.noise_seed,
+        progress=not args.json and not args.no_progress,
+    )
+    result.meta.update(
+        {
+            "policy": args.policy,
+            "env": args.env,
+            "split": args.split,
+            "seed": args.seed,
+            "dispersion_scale": args.dispersion_scale,
+            "scenario_file": args.scenario_file,
+        }
+    )
     if args.output:
-        result.save(args.output, name=Path(args.policy).stem if args.policy.endswith(".zip") else args.policy)
+        result.save(
+            args.output,
+            name=Path(args.policy).stem if args.policy.endswith(".zip") else args.policy,
+        )
     s = result.summary
     if args.json:
         print(json.dumps(_clean(s), default=_json_default))
     else:
         print(f"policy {args.policy}: {s['episodes']} episodes")
-        print(f"  landing speed: mean {s['mean']:.3f} m/s (95 % CI {s['mean_ci95'][0]:.3f}-"
-              f"{s['mean_ci95'][1]:.3f}), std {s['std']:.3f}, skewness {s['skewness']:.3f}, "
-              f"excess kurtosis {s['excess_kurtosis']:.3f}, 99th pct {s['p99']:.3f}")
+        print(
+            f"  landing speed: mean {s['mean']:.3f} m/s (95 % CI {s['mean_ci95'][0]:.3f}-"
+            f"{s['mean_ci95'][1]:.3f}), std {s['std']:.3f}, skewness {s['skewness']:.3f}, "
+            f"excess kurtosis {s['excess_kurtosis']:.3f}, 99th pct {s['p99']:.3f}"
+        )
         for key, thr in (("p_soft_2", 2), ("p_soft_6", 6)):
             lo, hi = s[key + "_ci95"]
-            print(f"  P(Vk <= {thr} m/s): {100 * s[key]:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f})")
-        print(f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg, "
-              f"{s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound")
+            print(
+                f"  P(Vk <= {thr} m/s): {100 * s[key]:.2f} % "
+                f"(95 % CI {100 * lo:.2f}-{100 * hi:.2f})"
+            )
+        print(
+            f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg, "
+            f"{s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
+        )
     return 0
 
 
@@ -161,11 +188,20 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise UserError("--resume needs --output (the campaign's folder)")
     try:
         result = run_campaign(
-            args.policy, args.env, args.episodes, split=args.split, seed=args.seed,
-            dispersion_scale=args.dispersion_scale, noise_seed=args.noise_seed,
-            backend=args.backend, workers=args.workers, address=args.address,
-            output_dir=args.output, resume=args.resume,
-            shard_size=args.shard_size or DEFAULT_SHARD_SIZE, fuel_bound=args.fuel_bound,
+            args.policy,
+            args.env,
+            args.episodes,
+            split=args.split,
+            seed=args.seed,
+            dispersion_scale=args.dispersion_scale,
+            noise_seed=args.noise_seed,
+            backend=args.backend,
+            workers=args.workers,
+            address=args.address,
+            output_dir=args.output,
+            resume=args.resume,
+            shard_size=args.shard_size or DEFAULT_SHARD_SIZE,
+            fuel_bound=args.fuel_bound,
             max_retries=DEFAULT_MAX_RETRIES if args.max_retries is None else args.max_retries,
             progress=not args.json and not args.no_progress,
         )
@@ -181,14 +217,20 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(json.dumps(_clean(s), default=_json_default))
         return 0
     m = result.meta
-    print(f"policy {args.policy}: {s['episodes']} episodes ({m['backend']}, {m['shards']} shards, "
-          f"{m['shards_resumed']} resumed, {m['wall_s']:.1f} s)")
-    print(f"  landing speed: mean {s['mean']:.4f} m/s (95 % CI {s['mean_ci95'][0]:.4f}-"
-          f"{s['mean_ci95'][1]:.4f}), std {s['std']:.4f}, 99th pct {s['p99']:.4f}, "
-          f"max {s['max']:.3f}")
+    print(
+        f"policy {args.policy}: {s['episodes']} episodes ({m['backend']}, {m['shards']} shards, "
+        f"{m['shards_resumed']} resumed, {m['wall_s']:.1f} s)"
+    )
+    print(
+        f"  landing speed: mean {s['mean']:.4f} m/s (95 % CI {s['mean_ci95'][0]:.4f}-"
+        f"{s['mean_ci95'][1]:.4f}), std {s['std']:.4f}, 99th pct {s['p99']:.4f}, "
+        f"max {s['max']:.3f}"
+    )
     for thr in (2, 6):
-        print(f"  P(Vk > {thr} m/s): {s[f'n_over_{thr}']} of {s['episodes']} "
-              f"({s[f'p_over_{thr}']:.3g}); 95 % upper bound {s[f'p_over_{thr}_upper95']:.3g}")
+        print(
+            f"  P(Vk > {thr} m/s): {s[f'n_over_{thr}']} of {s['episodes']} "
+            f"({s[f'p_over_{thr}']:.3g}); 95 % upper bound {s[f'p_over_{thr}_upper95']:.3g}"
+        )
     fuel = f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg"
     if "fuel_bound_ratio" in s:
         fuel += f", {s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
@@ -238,15 +280,21 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
     sections = {}
     for env_id in args.env:
         sections[env_id] = run_leaderboard(
-            episodes=args.episodes, scales=scales, extra_paths=args.policy,
-            include_agents=not args.no_agents, progress=not args.no_progress, env_id=env_id,
+            episodes=args.episodes,
+            scales=scales,
+            extra_paths=args.policy,
+            include_agents=not args.no_agents,
+            progress=not args.no_progress,
+            env_id=env_id,
         )
     from softland.leaderboard import guidance_frontier
 
     frontiers = {}
     if "SoftLanding-v0" in sections and not args.no_frontier:
         frontiers["SoftLanding-v0"] = guidance_frontier(
-            sections["SoftLanding-v0"], env_params("SoftLanding-v0"), episodes=args.episodes,
+            sections["SoftLanding-v0"],
+            env_params("SoftLanding-v0"),
+            episodes=args.episodes,
             progress=not args.no_progress,
         )
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
@@ -263,10 +311,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     ev = sub.add_parser("evaluate", help="score one policy on a fixed scenario set")
-    ev.add_argument("--policy", required=True,
-                    help="open-loop, lqr, guidance, filtered-guidance, a shipped agent of the env "
-                         "(ppo, sac, ...; NAME@ENV for one trained for another env), or the path "
-                         "of a saved SB3 model")
+    ev.add_argument(
+        "--policy",
+        required=True,
+        help="open-loop, lqr, guidance, filtered-guidance, a shipped agent of the env "
+        "(ppo, sac, ...; NAME@ENV for one trained for another env), or the path "
+        "of a saved SB3 model",
+    )
     ev.add_argument("--episodes", type=int, default=1000)
     ev.add_argument("--seed", type=int, default=None, help="scenario seed (default: the split's)")
     ev.add_argument("--split", choices=("test", "validation"), default="test")
@@ -275,29 +326,63 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     ev.add_argument("--output", help="folder for the per-episode CSV and the summary JSON")
     ev.add_argument("--no-progress", action="store_true")
-    ev.add_argument("--env", choices=ENV_IDS, default=ENV_ID,
-                    help="the env (its settings and scenario dispersion; default %(default)s)")
-    ev.add_argument("--noise-seed", type=int, default=0,
-                    help="with noisy sensors, episode i flies the noise of seed noise-seed + i")
+    ev.add_argument(
+        "--env",
+        choices=ENV_IDS,
+        default=ENV_ID,
+        help="the env (its settings and scenario dispersion; default %(default)s)",
+    )
+    ev.add_argument(
+        "--noise-seed",
+        type=int,
+        default=0,
+        help="with noisy sensors, episode i flies the noise of seed noise-seed + i",
+    )
     cg = ev.add_argument_group(
-        "campaigns", "streamed, resumable Monte Carlo campaigns (docs/distributed.md); "
-        "scenario i depends only on the split or seed, i and the dispersion")
-    cg.add_argument("--backend", choices=("local", "ray"), default=None,
-                    help="run as a campaign in this process (local) or on Ray workers (ray)")
-    cg.add_argument("--workers", type=int, default=None,
-                    help="Ray: shards at once (default: every CPU of the local or given cluster)")
-    cg.add_argument("--address", default=None,
-                    help="Ray: join this cluster (auto, HOST:6379, ray://HOST:10001) instead of "
-                    "starting a local one")
-    cg.add_argument("--resume", action="store_true",
-                    help="reuse the finished shards in --output (same campaign definition)")
-    cg.add_argument("--shard-size", type=int, default=None,
-                    help="episodes per shard, a multiple of 5000 (default 50000; no effect on "
-                    "the numbers)")
-    cg.add_argument("--fuel-bound", action="store_true",
-                    help="also compute the fuel bound per scenario (~2 ms each)")
-    cg.add_argument("--max-retries", type=int, default=None,
-                    help="Ray: re-runs of a shard whose worker died (default 3)")
+        "campaigns",
+        "streamed, resumable Monte Carlo campaigns (docs/distributed.md); "
+        "scenario i depends only on the split or seed, i and the dispersion",
+    )
+    cg.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default=None,
+        help="run as a campaign in this process (local) or on Ray workers (ray)",
+    )
+    cg.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="Ray: shards at once (default: every CPU of the local or given cluster)",
+    )
+    cg.add_argument(
+        "--address",
+        default=None,
+        help="Ray: join this cluster (auto, HOST:6379, ray://HOST:10001) instead of "
+        "starting a local one",
+    )
+    cg.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the finished shards in --output (same campaign definition)",
+    )
+    cg.add_argument(
+        "--shard-size",
+        type=int,
+        default=None,
+        help="episodes per shard, a multiple of 5000 (default 50000; no effect on the numbers)",
+    )
+    cg.add_argument(
+        "--fuel-bound",
+        action="store_true",
+        help="also compute the fuel bound per scenario (~2 ms each)",
+    )
+    cg.add_argument(
+        "--max-retries",
+        type=int,
+        default=None,
+        help="Ray: re-runs of a shard whose worker died (default 3)",
+    )
 
     rp = sub.add_parser("reproduce", help="the study's cases 1-3, table, figures and report")
     rp.add_argument("--episodes", type=int, default=1000)
@@ -314,15 +399,30 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--output-dir", default="results")
     lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
     lb.add_argument("--no-progress", action="store_true")
-    lb.add_argument("--no-frontier", action="store_true",
-                    help="skip the guidance's fuel-versus-safety frontier (validation set)")
-    lb.add_argument("--env", action="append", choices=ENV_IDS, default=None,
-                    help="an env to rank (repeatable; default: all of them)")
+    lb.add_argument(
+        "--no-frontier",
+        action="store_true",
+        help="skip the guidance's fuel-versus-safety frontier (validation set)",
+    )
+    lb.add_argument(
+        "--env",
+        action="append",
+        choices=ENV_IDS,
+        default=None,
+        help="an env to rank (repeatable; default: all of them)",
+    )
 
-    sub.add_parser("train", help="train an SB3 agent, or several seeds with a report over them "
-                   "(see softland train --help)", add_help=False)
-    sub.add_parser("tune", help="hyperparameter search: Optuna TPE on Ray Tune (see softland tune "
-                   "--help)", add_help=False)
+    sub.add_parser(
+        "train",
+        help="train an SB3 agent, or several seeds with a report over them "
+        "(see softland train --help)",
+        add_help=False,
+    )
+    sub.add_parser(
+        "tune",
+        help="hyperparameter search: Optuna TPE on Ray Tune (see softland tune --help)",
+        add_help=False,
+    )
     return parser
 
 
@@ -333,8 +433,11 @@ def main(argv: list[str] | None = None) -> int:
             import agents.train  # noqa: F401
             from softland.sweeps import train_main, tune_main
         except ImportError as exc:
-            print(f"softland {argv[0]}: needs the training extras ({exc}): "
-                  "pip install 'softland[train]'", file=sys.stderr)
+            print(
+                f"softland {argv[0]}: needs the training extras ({exc}): "
+                "pip install 'softland[train]'",
+                file=sys.stderr,
+            )
             return 2
         return int((train_main if argv[0] == "train" else tune_main)(argv[1:]) or 0)
     parser = build_parser()

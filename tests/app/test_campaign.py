@@ -355,3 +355,31 @@ def test_campaign_output_lists_no_foreign_files(tmp_path):
     (tmp_path / "shards" / "junk").write_text("x")
     with pytest.raises(RuntimeError, match="without a manifest"):
         run_campaign("guidance", episodes=10, output_dir=tmp_path)
+
+
+def test_unknown_policy_fails_before_ray_starts(capsys):
+    argv = ["evaluate", "--policy", "nope", "--episodes", "10", "--backend", "ray"]
+    assert main(argv) == 2
+    assert "unknown policy 'nope'" in capsys.readouterr().err
+
+
+def test_noisy_env_episode_i_flies_noise_seed_plus_i():
+    hard = env_params("SoftLandingHard-v0")
+    out = run_campaign(
+        "guidance", "SoftLandingHard-v0", BLOCK_SIZE + 1000, noise_seed=7, shard_size=BLOCK_SIZE
+    )
+    scenarios = campaign_scenarios(0, BLOCK_SIZE + 1000, dispersion=dict(hard.dispersion))
+    one = evaluate(GuidancePolicy(hard), scenarios, params=hard, noise_seed=7)
+    assert np.array_equal(
+        out.landing_speed, one.records["landing_speed"].astype(np.float32), equal_nan=True
+    )
+    other = run_campaign("guidance", "SoftLandingHard-v0", 1000, noise_seed=8)
+    assert not np.array_equal(other.landing_speed, out.landing_speed[:1000])
+
+
+def test_env_harness_and_cli_never_import_ray():
+    code = (
+        "import sys, softland_env, softland_env.harness, softland.cli, softland.campaign\n"
+        "assert 'ray' not in sys.modules and 'optuna' not in sys.modules, 'ray imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
