@@ -146,6 +146,29 @@ def _brief(r: dict) -> str:
     return json.dumps({k: v for k, v in r.items() if k not in ("summary", "meta")})
 
 
+SPIN = """
+import time
+t = time.perf_counter()
+s = 0
+for i in range(30_000_000):
+    s += i
+print(time.perf_counter() - t)
+"""
+
+
+def spin_scaling() -> float:
+    """A pure-Python loop's speed when two run at once, relative to one alone (the machine's
+    2-process scaling with no memory traffic)."""
+
+    def start() -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.PIPE, text=True)
+
+    alone = float(start().communicate()[0])
+    pair = [start(), start()]
+    both = [float(q.communicate()[0]) for q in pair]
+    return alone / max(both)
+
+
 def speed_part(args: argparse.Namespace) -> str:
     keys = ["local", *(["local1"] if args.serial_baseline else []), "ray"]
     env = {"local": None, "local1": {"NUMBA_NUM_THREADS": "1"}, "ray": None}
@@ -206,10 +229,26 @@ def speed_part(args: argparse.Namespace) -> str:
         f"{'MET' if speedup >= 1.6 else 'MISSED'}.",
     ]
     if "local1" in trials:
+        alone = args.episodes / median("local1", "campaign_s")
+        each = args.episodes / busy  # episodes per second of one worker's flying
+        threaded, serial = median("local", "wall"), median("local1", "wall")
         lines.append(
-            f"- Over the local backend on one core: "
-            f"{median('local1', 'wall') / median('ray', 'wall'):.2f}x (medians)."
+            f"- Over the local backend on one core: {serial / median('ray', 'wall'):.2f}x "
+            "(medians). The harness's threaded kernel (its default from 1024 rows) is "
+            f"{'slower' if threaded > serial else 'faster'} here than its serial one: "
+            f"{threaded:.1f} s against {serial:.1f} s."
         )
+        if (
+            all(w["shards"] > 1 for w in ray["meta"]["workers"])
+            and len(ray["meta"]["workers"]) == args.workers
+        ):  # every worker busy most of the time: their rates compare
+            lines.append(
+                f"- A Ray worker flies {each:,.0f} episodes/s while the other flies too, a lone "
+                f"process {alone:,.0f}: two busy processes run at {each / alone:.2f}x each on "
+                f"this machine (a pure-Python loop: {spin_scaling():.2f}x), which caps "
+                f"{args.workers} workers at ~{args.workers * each / alone:.2f}x one core before "
+                "Ray's start-up."
+            )
     lines += [
         f"- The Ray workers flew for {busy:.1f} s in all ({busy / args.workers:.1f} s each) of "
         f"the campaign's {median('ray', 'campaign_s'):.1f} s (medians).",
