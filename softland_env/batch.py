@@ -467,12 +467,21 @@ class StageBatch:
                 m = draw_counts[i]
                 if m:
                     rng.standard_normal(out=values[k, :m])
-                    # the rare redraw beyond 4 sigma (~3e-4 per scenario): one check for all
-                    # rows would miss the noise key drawn next, so check this row now
-                    if m and abs(values[k, :m]).max() > TRUNCATION_SIGMAS:
+                    # The rare redraw beyond 4 sigma (~3e-4 per scenario) must come before the
+                    # noise key is drawn: with noise, check this row now; without, one check
+                    # of all rows below (a check per row cost ~10 % of a vector step).
+                    if noisy and abs(values[k, :m]).max() > TRUNCATION_SIGMAS:
                         complete_truncated(rng, values[k, :m])
             if noisy:
                 keys[k] = draw_noise_key(rng)
+        if not noisy:
+            bad = np.flatnonzero((np.abs(values) > TRUNCATION_SIGMAS).any(axis=1) & drawn)
+            for k in bad.tolist():
+                i = int(index_array[k])
+                m = draw_counts[i]
+                rng = rngs[i]
+                assert rng is not None
+                complete_truncated(rng, values[k, :m])
         self._fill(index_array, values, drawn, keys)
 
     def reset_scenarios(
