@@ -59,7 +59,7 @@ from softland_env import __version__ as SOFTLAND_VERSION
 from softland_env.bound import fuel_bound as bound_fuel
 from softland_env.config import validate_dispersion
 from softland_env.harness import QUANTILES, SPLIT_SEEDS, evaluate, make_scenarios, wilson_interval
-from softland_env.io import atomic_write, write_json
+from softland_env.io import atomic_write, strict_json, write_json
 from softland_env.params import EnvParams
 
 #: Scenarios per block (the unit of computation and of merging). Part of a campaign's definition:
@@ -852,7 +852,9 @@ def run_campaign(
         params=params,
     )
     if isinstance(policy, str):
-        _check_policy_name(policy)  # here, not after the workers have started
+        from softland.registry import resolve_policy
+
+        resolve_policy(policy, spec.env_id)  # here, not after the workers have started
     directory = Path(output_dir) if output_dir is not None else None
     if directory is not None:
         _prepare_output(directory, spec, resume)
@@ -952,7 +954,7 @@ def run_campaign(
     summary = summarize_campaign(stats, speeds, spec.fuel_bound) if complete else None
     if complete and directory is not None:
         write_json(
-            directory / "summary.json", _strict({"summary": summary, "meta": meta}), indent=2
+            directory / "summary.json", strict_json({"summary": summary, "meta": meta}), indent=2
         )
     return CampaignResult(
         summary=summary,
@@ -962,27 +964,6 @@ def run_campaign(
         shards_done=len(done),
         shards_total=spec.n_shards,
     )
-
-
-def _check_policy_name(name: str) -> None:
-    from softland.registry import policy_names
-
-    if name not in policy_names() and not name.endswith(".zip") and not Path(name).exists():
-        raise ValueError(
-            f"unknown policy {name!r}: use one of {list(policy_names())} or the path of a "
-            "saved SB3 model (.zip)"
-        )
-
-
-def _strict(obj: Any) -> Any:
-    """NaN and infinities as null: strict JSON."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _strict(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_strict(v) for v in obj]
-    return obj
 
 
 def _local(spec: CampaignSpec, todo: list[int], accept: Any) -> None:

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
 from softland_env import ENV_ID, ENV_IDS, env_params
+from softland_env.io import strict_json
 
 
 class UserError(Exception):
@@ -25,17 +25,6 @@ def _json_default(x: Any) -> Any:
     if hasattr(x, "item"):
         return x.item()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def _clean(obj: Any) -> Any:
-    """NaN as null, so the output is strict JSON."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    return obj
 
 
 #: Per command, the options that change what it writes, in the order the files name them, and
@@ -151,7 +140,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         )
     s = result.summary
     if args.json:
-        print(json.dumps(_clean(s), default=_json_default))
+        print(json.dumps(strict_json(s), default=_json_default))
     else:
         print(f"policy {args.policy}: {s['episodes']} episodes")
         print(
@@ -214,7 +203,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     s = result.summary
     assert s is not None
     if args.json:
-        print(json.dumps(_clean(s), default=_json_default))
+        print(json.dumps(strict_json(s), default=_json_default))
         return 0
     m = result.meta
     print(
@@ -252,7 +241,7 @@ def cmd_reproduce(args: argparse.Namespace, command: str) -> int:
     stage = EnvParams()
     rep = reproduce(episodes=args.episodes, seed=args.seed, stage=stage)
     if args.json:
-        print(json.dumps(_clean(rep.in_cycle), default=_json_default))
+        print(json.dumps(strict_json(rep.in_cycle), default=_json_default))
     else:
         print(format_table(rep))
     if not args.no_report:

@@ -129,19 +129,19 @@ def _load_model(name_or_path: str) -> Any:
         ) from exc
 
 
-def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str = ENV_ID) -> Any:
-    """A policy with SB3's ``predict`` for ``env_id`` (built with ``stage``, default that env's
-    settings); ``ValueError`` for an unknown name or a bad model file."""
-    params = stage or env_params(env_id)
+def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
+    """What ``name_or_path`` names in ``env_id``, without building or loading it:
+    ``("baseline", PolicySpec)``, ``("agent", shipped name)`` or ``("model", path)``.
+    ``ValueError`` for an unknown name, or an agent of another env asked for by its bare name."""
+    env_params(env_id)  # an unknown id raises, listing the known ones
     for spec in BASELINES:
         if spec.evaluable and spec.name == name_or_path:
-            return spec.build(params)
-    env_params(env_id)
+            return "baseline", spec
     if name_or_path in agents_for(env_id):
-        return _load_model(name_or_path)
+        return "agent", name_or_path
     name, _, trained = name_or_path.partition("@")
     if trained and name in agents.available() and agent_env(name) == trained:
-        return _load_model(name)  # an agent of another env, flown as it is
+        return "agent", name  # an agent of another env, flown as it is
     if name_or_path in agents.available():
         raise ValueError(
             f"no shipped agent {name_or_path!r} for {env_id}: the agents trained for it are "
@@ -150,8 +150,17 @@ def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str =
             f"{name_or_path}@{agent_env(name_or_path)})"
         )
     if name_or_path.endswith(".zip") or Path(name_or_path).exists():
-        return _load_model(name_or_path)
+        return "model", name_or_path
     raise ValueError(
         f"unknown policy {name_or_path!r} for {env_id}: use one of {list(policy_names(env_id))} "
         "or the path of a saved SB3 model (.zip)"
     )
+
+
+def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str = ENV_ID) -> Any:
+    """A policy with SB3's ``predict`` for ``env_id`` (built with ``stage``, default that env's
+    settings); ``ValueError`` for an unknown name or a bad model file (:func:`resolve_policy`)."""
+    kind, target = resolve_policy(name_or_path, env_id)
+    if kind == "baseline":
+        return target.build(stage or env_params(env_id))
+    return _load_model(target)

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from softland_env.io import write_json, write_text
+from softland_env.io import strict_json, write_json, write_text
 
 #: Dispersion scales of the report over seeds.
 SCALES = (1.0, 2.0, 3.0)
@@ -124,17 +124,6 @@ def aggregate(values: Sequence[float] | np.ndarray) -> dict[str, Any]:
             "mean": float(np.mean(x)),
             "values": x.tolist(),
         }
-
-
-def _finite(obj: Any) -> Any:
-    """Strict JSON: non-finite floats as null."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 # -- scoring a model on the validation set ---------------------------------------------------------
@@ -383,7 +372,7 @@ def train_seeds(
             "run_dir": str(run_dir),
         }
     )
-    write_json(run_dir / "seeds_report.json", _finite(report), indent=2)
+    write_json(run_dir / "seeds_report.json", strict_json(report), indent=2)
     write_text(run_dir / "seeds_report.md", format_seeds_report(report))
     return report
 
@@ -711,7 +700,7 @@ def tune_search(
             for t in study.trials
         ],
     }
-    write_json(run_dir / "tune_report.json", _finite(report), indent=2)
+    write_json(run_dir / "tune_report.json", strict_json(report), indent=2)
     if best is not None:
         from softland_env import ENV_ID
 

@@ -10,13 +10,21 @@ or Ctrl-C mid-write leaves the previous file intact. The file gets the modes of 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "default_file_mode", "save_figure", "write_json", "write_text"]
+__all__ = [
+    "atomic_write",
+    "default_file_mode",
+    "save_figure",
+    "strict_json",
+    "write_json",
+    "write_text",
+]
 
 
 def _umask() -> int:
@@ -77,6 +85,18 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Any], None], mode: st
 def write_text(path: str | os.PathLike, text: str) -> Path:
     """:func:`atomic_write` of a string."""
     return atomic_write(path, lambda f: f.write(text))
+
+
+def strict_json(obj: Any) -> Any:
+    """``obj`` with NaN and infinities as None (JSON null), through dicts, lists and tuples:
+    ``json`` would otherwise write ``NaN``, which strict JSON parsers reject."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    return obj
 
 
 def write_json(path: str | os.PathLike, obj: Any, **dump_kwargs: Any) -> Path:

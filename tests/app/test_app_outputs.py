@@ -324,3 +324,13 @@ def test_registry_is_keyed_by_env():
     assert "ppo@SoftLanding-v0" in registry.policy_names(hard)
     with pytest.raises(ValueError, match="unknown policy 'nope' for SoftLandingHard-v0"):
         registry.make_policy("nope", env_id=hard)
+
+
+def test_resolve_policy_names_without_building():
+    """The one name check (make_policy and the campaign's early check both use it), per env."""
+    hard = "SoftLandingHard-v0"
+    assert registry.resolve_policy("ppo@SoftLanding-v0", hard) == ("agent", "ppo")
+    kind, spec = registry.resolve_policy("filtered-guidance", hard)
+    assert kind == "baseline" and spec.name == "filtered-guidance"
+    with pytest.raises(ValueError, match="no shipped agent 'ppo' for SoftLandingHard-v0"):
+        registry.resolve_policy("ppo", hard)
