@@ -32,16 +32,31 @@ import yaml
 
 from agents.config import load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
-from agents.policy import algo_class
-from agents.train import ALGOS, eval_policy, make_train_env, save_model
-from softland_env import ENV_ID
+from agents.policy import algo_class, stack_frames
+from agents.train import (
+    ALGOS,
+    ValidationSet,
+    eval_policy,
+    evaluation_record,
+    make_train_env,
+    save_model,
+)
+from agents.wrappers import policy_action
+from softland_env import ENV_ID, ENV_IDS
 from softland_env.scoring import rank_key
+from softland_env.transition import N_OBS
 
 #: Seed of the imitation scenarios (distinct from the harness's validation and test seeds).
 BC_SEED = 777
-#: The action transform flown at inference: a lit engine is never commanded off by a regression
-#: error near a <= 0 (see agents.wrappers.StayLit).
+#: The default action transform flown at inference: a lit engine is never commanded off by a
+#: regression error near a <= 0 (see agents.wrappers.StayLit). A warm start for RL
+#: (agents.train's ``warm_start``) uses the transform of the RL run's wrapper instead.
 ACTION_TRANSFORM = "stay_lit"
+TRANSFORM_CHOICES = ("stay_lit", "lit_throttle", "started_throttle")
+#: Where the fit's squared error is taken: on the action, or (SAC) on the actor's mean before
+#: its tanh squashing, against atanh of the label clipped to +-PRE_SQUASH_LIMIT.
+FIT_SPACES = ("action", "pre_squash")
+PRE_SQUASH_LIMIT = 0.995
 
 
 @dataclass
@@ -49,6 +64,9 @@ class ImitateArgs:
     """Everything an imitation run takes; each field is also a ``python -m agents.bc`` option."""
 
     algo: str = arg("ppo", "algorithm whose network is fitted", choices=ALGOS)
+    env: str = arg(
+        ENV_ID, "env id (its teacher: guidance on v0, filtered-guidance on Hard)", choices=ENV_IDS
+    )
     config: str | Path | Mapping[str, Any] | None = arg(
         None, "rl-zoo3 YAML (the network and its kwargs); default agents/hyperparams/<algo>.yml"
     )
@@ -58,7 +76,17 @@ class ImitateArgs:
     dagger_rounds: int = arg(4, "DAgger rounds after the first fit on the guidance's own states")
     epochs: int = arg(8, "epochs over the data per round")
     dispersion_scale: float = arg(2.0, "dispersion of the imitation scenarios")
-    eval_episodes: int = arg(200, "validation scenarios scoring each round")
+    eval_episodes: int = arg(200, "validation scenarios scoring each round, per scale (x1, x3)")
+    fit_space: str = arg(
+        "action",
+        "where the fit's error is taken: on the action, or pre_squash (SAC: before the tanh)",
+        choices=FIT_SPACES,
+    )
+    action_transform: str = arg(
+        ACTION_TRANSFORM,
+        "action transform the student is fitted and flown under (agents.wrappers)",
+        choices=TRANSFORM_CHOICES,
+    )
 
     def __post_init__(self) -> None:
         self.algo = str(self.algo).lower()
@@ -74,6 +102,11 @@ class ImitateArgs:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        if self.action_transform not in TRANSFORM_CHOICES:
+            raise ValueError(
+                f"action_transform must be one of {TRANSFORM_CHOICES}, "
+                f"got {self.action_transform!r}"
+            )
         if not self.dispersion_scale >= 0:
             raise ValueError(f"dispersion_scale must be >= 0, got {self.dispersion_scale!r}")
 
@@ -82,42 +115,95 @@ class ImitateArgs:
         return Path(self.output_dir if self.output_dir is not None else f"runs/bc_{self.algo}")
 
 
-class _DaggerRecorder:
-    """A harness policy: records (observation, guidance action), flies the guidance or a student."""
+def validation_teacher_name(env_id: str) -> str:
+    """The name of :func:`teacher_for`'s policy."""
+    return str(teacher_for(env_id).name)
 
-    def __init__(self, student: Any | None) -> None:
+
+def teacher_for(env_id: str) -> Any:
+    """The classical policy imitated on ``env_id``: ``baselines.guidance`` on SoftLanding-v0,
+    ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier."""
+    from baselines.filtered_guidance import FilteredGuidancePolicy
+    from baselines.guidance import GuidancePolicy
+    from softland_env import env_params
+
+    params = env_params(env_id)
+    if params.measured or params.ignition_delay > 0 or params.engine_time_constant > 0:
+        return FilteredGuidancePolicy(params)
+    return GuidancePolicy(params)
+
+
+class _DaggerRecorder:
+    """A harness policy: records (model input, teacher action as the student's output under
+    ``transform``), flies the teacher or a student.
+
+    The model input is the observation, or the last ``frame_stack`` of them side by side
+    (:func:`agents.policy.stack_frames`). The teacher keeps its own memory (its filter) along
+    the flown episode; where a student flies, the teacher is told whether the engine was lit."""
+
+    def __init__(
+        self,
+        student: Any | None,
+        transform: str = ACTION_TRANSFORM,
+        teacher: Any | None = None,
+        frame_stack: int = 1,
+    ) -> None:
         from baselines.guidance import GuidancePolicy
 
-        self.teacher = GuidancePolicy()
+        self.teacher = teacher if teacher is not None else GuidancePolicy()
         self.student = student
+        self.transform = transform
+        self.frame_stack = frame_stack
         self.obs: list[np.ndarray] = []
         self.act: list[np.ndarray] = []
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
-        if self.student is not None and state is not None:
-            state = np.array(state, copy=True)
-            state[:, 0] = np.maximum(
-                state[:, 0], obs[:, 3] > 0
-            )  # the teacher knows the engine is lit
-        teacher, state = self.teacher.predict(obs, state=state, episode_start=episode_start)
+        teacher_mem, student_state, stack = state if state is not None else (None, None, None)
+        if self.student is not None and teacher_mem is not None:
+            teacher_mem = np.array(teacher_mem, copy=True)
+            slot = self.teacher.lit_memory_slot  # the teacher knows the engine was started
+            started = (obs[:, 3] > 0) | (obs[:, 5] < 1.0 - 1e-6)
+            teacher_mem[:, slot] = np.maximum(teacher_mem[:, slot], started)
+        teacher, teacher_mem = self.teacher.predict(
+            obs, state=teacher_mem, episode_start=episode_start
+        )
+        stack = stack_frames(stack, obs, episode_start, self.frame_stack)
         flying = obs[:, 0] > 0  # finished episodes sit at altitude 0
-        self.obs.append(obs[flying])
-        self.act.append(np.asarray(teacher, dtype=np.float32).reshape(-1, 1)[flying])
+        label = policy_action(
+            obs, np.asarray(teacher, dtype=np.float32).reshape(-1, 1), self.transform
+        )
+        self.obs.append(stack[flying])
+        self.act.append(label[flying])
         if self.student is None:
-            return teacher, state
-        actions, _ = self.student.predict(obs, deterministic=True)
-        return actions, state
+            return teacher, (teacher_mem, None, stack)
+        actions, student_state = self.student.predict(
+            obs, state=student_state, episode_start=episode_start, deterministic=True
+        )
+        return actions, (teacher_mem, student_state, stack)
 
 
 def collect(
-    student: Any | None, n: int, seed: int, dispersion_scale: float
+    student: Any | None,
+    n: int,
+    seed: int,
+    dispersion_scale: float,
+    transform: str = ACTION_TRANSFORM,
+    env_id: str = ENV_ID,
+    frame_stack: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Observations and guidance actions along ``n`` episodes flown by ``student`` (or guidance)."""
+    """Model inputs and teacher labels along ``n`` episodes of ``env_id`` flown by ``student``
+    (or by the teacher, :func:`teacher_for`)."""
+    from softland_env import env_params
     from softland_env.harness import evaluate, make_scenarios
 
-    rec = _DaggerRecorder(student)
-    evaluate(rec, make_scenarios(n, seed=seed, dispersion_scale=dispersion_scale))
+    rec = _DaggerRecorder(student, transform, teacher_for(env_id), frame_stack)
+    evaluate(
+        rec,
+        make_scenarios(n, seed=seed, dispersion_scale=dispersion_scale),
+        params=env_params(env_id),
+        noise_seed=seed,
+    )
     return np.concatenate(rec.obs), np.concatenate(rec.act)
 
 
@@ -135,6 +221,12 @@ def deterministic_action(model: Any, obs: torch.Tensor) -> torch.Tensor:
     return torch.clamp(mean, -1.0, 1.0)  # clip as the env does: below -1 is as good as -1
 
 
+def pre_squash_mean(model: Any, obs: torch.Tensor) -> torch.Tensor:
+    """A SAC actor's Gaussian mean before the tanh (its deterministic action is its tanh)."""
+    mean, _, _ = model.policy.actor.get_action_dist_params(obs)
+    return mean
+
+
 def fit(
     model: Any,
     obs: np.ndarray,
@@ -143,8 +235,19 @@ def fit(
     lr: float = 1e-3,
     batch_size: int = 1024,
     seed: int = 0,
+    fit_space: str = "action",
 ) -> float:
-    """Fit the deterministic action to ``act`` by mean squared error; returns the last loss."""
+    """Fit the deterministic action to ``act`` by mean squared error; returns the last loss.
+
+    ``fit_space="pre_squash"`` (SAC): the error is taken on the actor's mean before the tanh,
+    against ``atanh`` of the labels. Why: through the tanh, labels at the ends of the range (the
+    engine off before ignition, full throttle) saturate and their gradient vanishes, and the
+    fitted throttle was less precise than PPO's linear (clipped) output in our probes."""
+    if fit_space not in FIT_SPACES:
+        raise ValueError(f"fit_space must be one of {FIT_SPACES}, got {fit_space!r}")
+    pre_squash = fit_space == "pre_squash"
+    if pre_squash and not hasattr(getattr(model.policy, "actor", None), "get_action_dist_params"):
+        raise ValueError("fit_space 'pre_squash' needs a squashed-Gaussian actor (SAC)")
     params = (
         list(model.policy.actor.parameters())
         if hasattr(model.policy, "actor")
@@ -153,8 +256,12 @@ def fit(
     opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(act, dtype=torch.float32).reshape(-1, 1)
+    if pre_squash:
+        y = torch.atanh(torch.clamp(y, -PRE_SQUASH_LIMIT, PRE_SQUASH_LIMIT))
+    output = pre_squash_mean if pre_squash else deterministic_action
     # the last tens of metres decide the landing speed: weight them up (obs 0 is h / 2000 m)
-    w = 1.0 + 9.0 * torch.exp(-x[:, :1] / (50.0 / 2000.0))
+    # (the newest frame's altitude where frames are stacked: oldest first, N_OBS each)
+    w = 1.0 + 9.0 * torch.exp(-x[:, -N_OBS : 1 - N_OBS] / (50.0 / 2000.0))
     gen = torch.Generator().manual_seed(seed)
     loss_value = float("nan")
     for _ in range(epochs):
@@ -162,7 +269,7 @@ def fit(
         total = 0.0
         for i in range(0, x.shape[0], batch_size):
             idx = perm[i : i + batch_size]
-            loss = torch.mean(w[idx] * (deterministic_action(model, x[idx]) - y[idx]) ** 2)
+            loss = torch.mean(w[idx] * (output(model, x[idx]) - y[idx]) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -177,10 +284,6 @@ def imitate(args: ImitateArgs) -> Path:
     """Build ``args.algo``'s SB3 model from its YAML, fit it to the guidance with DAgger, keep the
     best round on the VALIDATION set (:func:`softland_env.scoring.rank_key`); returns
     ``output_dir/best_model.zip``."""
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios
-    from softland_env.params import EnvParams
-
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
     algo, seed, episodes, dispersion_scale = (
         args.algo,
@@ -188,59 +291,60 @@ def imitate(args: ImitateArgs) -> Path:
         args.episodes,
         args.dispersion_scale,
     )
-    dagger_rounds, epochs = args.dagger_rounds, args.epochs
+    dagger_rounds, epochs, transform = args.dagger_rounds, args.epochs, args.action_transform
     torch.manual_seed(seed)
     output_dir = args.run_dir
     output_dir.mkdir(parents=True, exist_ok=True)
-    hp = load_hyperparams(algo, args.config)
+    hp = load_hyperparams(algo, args.config, args.env)
+    hp.pop("warm_start", None)  # an RL file's warm start: this is that warm start
     settings = split_hyperparams(algo, hp)
-    env = make_train_env(1, seed, settings["env_kwargs"], settings["env_wrapper"])
+    k, env_id = settings["frame_stack"], args.env
+    env = make_train_env(1, seed, settings["env_kwargs"], settings["env_wrapper"], k, env_id)
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
-    val = make_scenarios(args.eval_episodes, split="validation")
-    bound, _ = fuel_bound(EnvParams(), val)
+    validation = ValidationSet(args.eval_episodes, env_id=env_id)
     t0 = time.perf_counter()
-    obs, act = collect(None, episodes, BC_SEED + seed, dispersion_scale)
+    obs, act = collect(None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k)
     best = None
     log = []
     for rnd in range(dagger_rounds + 1):
-        loss = fit(model, obs, act, epochs, lr=1e-3 * 0.75**rnd, seed=seed + rnd)
-        s = evaluate(eval_policy(model, ACTION_TRANSFORM), val, fuel_bound=bound).summary
-        rec = {
-            "round": rnd,
-            "samples": int(obs.shape[0]),
-            "loss": loss,
-            "p_soft_2": s["p_soft_2"],
-            "p_soft_6": s["p_soft_6"],
-            "mean": s["mean"],
-            "fuel_mean": s["fuel_mean"],
-            "fuel_bound_ratio": s["fuel_bound_ratio"],
-            "seconds": time.perf_counter() - t0,
-        }
+        loss = fit(
+            model, obs, act, epochs, lr=1e-3 * 0.75**rnd, seed=seed + rnd, fit_space=args.fit_space
+        )
+        scores = validation.score(eval_policy(model, transform))
+        rec = evaluation_record(
+            scores,
+            round=rnd,
+            samples=int(obs.shape[0]),
+            loss=loss,
+            wall_s=time.perf_counter() - t0,
+        )
         log.append(rec)
         print(json.dumps(rec), flush=True)
-        if best is None or rank_key(s) < best:  # ascending: best first
-            best = rank_key(s)
-            save_model(model, output_dir / "best_model.zip", ACTION_TRANSFORM)
-            (output_dir / "best.json").write_text(
-                json.dumps({**rec, "timesteps": None, "rank": list(best)}, indent=2)
-            )
+        if best is None or rank_key(scores) < best:  # ascending: best first
+            best = rank_key(scores)
+            save_model(model, output_dir / "best_model.zip", transform)
+            (output_dir / "best.json").write_text(json.dumps({**rec, "timesteps": None}, indent=2))
         if rnd < dagger_rounds:  # the guidance labels the student's own states
             o, a = collect(
-                eval_policy(model, ACTION_TRANSFORM),
+                eval_policy(model, transform),
                 episodes,
                 BC_SEED + 1000 * (rnd + 1) + seed,
                 dispersion_scale,
+                transform,
+                env_id,
+                k,
             )
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
     wall = time.perf_counter() - t0
-    save_model(model, output_dir / "final_model.zip", ACTION_TRANSFORM)
-    (output_dir / "config.yml").write_text(yaml.safe_dump({ENV_ID: hp}))
+    save_model(model, output_dir / "final_model.zip", transform)
+    (output_dir / "config.yml").write_text(yaml.safe_dump({env_id: hp}))
     (output_dir / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in log))
     (output_dir / "run.json").write_text(
         json.dumps(
             {
                 "algo": algo,
-                "method": "dagger-from-guidance",
+                "method": f"dagger-from-{validation_teacher_name(env_id)}",
+                "env": env_id,
                 "seed": seed,
                 "n_envs": 1,
                 "total_timesteps": int(obs.shape[0]),
@@ -248,6 +352,8 @@ def imitate(args: ImitateArgs) -> Path:
                 "dagger_rounds": dagger_rounds,
                 "epochs": epochs,
                 "dispersion_scale": dispersion_scale,
+                "action_transform": transform,
+                "fit_space": args.fit_space,
                 "wall_time_s": wall,
                 "argv": sys.argv,
                 "torch_threads": torch.get_num_threads(),

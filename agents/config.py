@@ -38,7 +38,6 @@ OFF_POLICY = ("sac", "td3")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 #: Keys rl-zoo3 knows that agents.train does not implement.
 UNSUPPORTED_KEYS = (
-    "frame_stack",
     "vec_env_wrapper",
     "replay_buffer_class",
     "replay_buffer_kwargs",
@@ -48,13 +47,14 @@ _LIN = re.compile(r"lin_(?P<value>[-+0-9.eE]+)")
 
 
 def load_hyperparams(
-    algo: str, config: str | Path | Mapping[str, Any] | None = None
+    algo: str, config: str | Path | Mapping[str, Any] | None = None, env_id: str = ENV_ID
 ) -> dict[str, Any]:
-    """The ``SoftLanding-v0`` entry of an rl-zoo3 hyperparameter file (default
-    ``hyperparams/<algo>.yml``).
+    """The ``env_id`` entry (default ``SoftLanding-v0``) of an rl-zoo3 hyperparameter file
+    (default ``hyperparams/<algo>.yml``).
 
     ``config`` may be a path to such a file or an already-parsed mapping (either the entry itself or
-    a file's content with the ``SoftLanding-v0`` top key).
+    a file's content with env ids as top keys). A file keyed by other env ids only raises
+    ``ValueError``.
     """
     if config is None:
         config = HYPERPARAMS_DIR / f"{algo}.yml"
@@ -65,18 +65,30 @@ def load_hyperparams(
         if not path.is_file():
             raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
         data = yaml.safe_load(path.read_text())
-    if isinstance(data, Mapping) and ENV_ID in data:
-        data = data[ENV_ID]
+    from softland_env import ENV_IDS
+
+    if isinstance(data, Mapping) and env_id in data:
+        data = data[env_id]
+    elif isinstance(data, Mapping) and any(k in ENV_IDS for k in data):
+        raise ValueError(
+            f"the hyperparameters have no entry for {env_id!r}, only for "
+            f"{[k for k in data if k in ENV_IDS]}"
+        )
     if not isinstance(data, Mapping):
-        raise ValueError(f"hyperparameters must be a mapping (under the key {ENV_ID!r})")
+        raise ValueError(f"hyperparameters must be a mapping (under the key {env_id!r})")
     return dict(data)
 
 
 def linear_schedule(initial: float) -> Callable[[float], float]:
-    """rl-zoo3's ``lin_<value>``: decays linearly from ``initial`` to 0 over the run."""
+    """rl-zoo3's ``lin_<value>``: decays linearly from ``initial`` to 0 over the run, and stays 0.
+
+    Why the floor: SB3's last rollout overshoots ``total_timesteps`` (whole rollouts of
+    ``n_steps * n_envs``), so the last update sees a progress below 0; without the floor its
+    learning rate is negative, a step up the loss, which undid a good policy in one update in
+    our runs (the final evaluation fell from 99.6 % to 65 % soft landings)."""
 
     def schedule(progress_remaining: float) -> float:
-        return progress_remaining * initial
+        return max(progress_remaining, 0.0) * initial
 
     return schedule
 
@@ -158,12 +170,49 @@ def make_callbacks(spec: Any) -> list[Any]:
     return out
 
 
+#: Keys of the ``warm_start`` entry (ours, not rl-zoo3's: a file with it drives agents.train only).
+WARM_START_KEYS = {
+    "imitation": "agents.bc.ImitateArgs fields (episodes, dagger_rounds, epochs, dispersion_scale)",
+    "freeze_actor_steps": "env steps of critic-only training before the actor learns",
+    "actor_log_std": "SAC/TD3: the actor log std after imitation (PPO: log_std_init)",
+    "behavior_penalty": "SAC: weight of the squared distance to the imitation's action",
+}
+
+
+def check_warm_start(spec: Any) -> dict[str, Any] | None:
+    """The ``warm_start`` entry: start RL from an imitation of the guidance (:mod:`agents.bc`),
+    then train the critic alone for ``freeze_actor_steps``. None when absent."""
+    if spec is None:
+        return None
+    spec = _mapping("warm_start", spec)
+    unknown = sorted(set(spec) - set(WARM_START_KEYS))
+    if unknown:
+        raise ValueError(f"warm_start: unknown key(s) {unknown}; known: {WARM_START_KEYS}")
+    out = {
+        "imitation": _mapping("warm_start imitation", spec.get("imitation") or {}),
+        "freeze_actor_steps": spec.get("freeze_actor_steps", 0),
+        "actor_log_std": spec.get("actor_log_std"),
+        "behavior_penalty": spec.get("behavior_penalty", 0.0),
+    }
+    penalty = out["behavior_penalty"]
+    if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or not penalty >= 0:
+        raise ValueError(f"warm_start behavior_penalty must be a number >= 0, got {penalty!r}")
+    steps = out["freeze_actor_steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"warm_start freeze_actor_steps must be an integer >= 0, got {steps!r}")
+    log_std = out["actor_log_std"]
+    if log_std is not None and (isinstance(log_std, bool) or not isinstance(log_std, (int, float))):
+        raise ValueError(f"warm_start actor_log_std must be a number, got {log_std!r}")
+    return out
+
+
 def split_hyperparams(algo: str, hp: Mapping[str, Any]) -> dict[str, Any]:
     """Split rl-zoo3 hyperparameters into env settings and the algorithm's constructor kwargs.
 
     Returns ``n_envs``, ``n_timesteps``, ``policy``, ``env_kwargs``, ``normalize`` (bool) and
     ``normalize_kwargs`` (VecNormalize kwargs), ``callbacks`` (instances), ``env_wrapper`` (dotted
-    name or None) and ``model_kwargs``.
+    name or None), ``warm_start`` (:func:`check_warm_start`), ``frame_stack`` (observations the
+    policy sees at once, SB3's VecFrameStack; 1: none) and ``model_kwargs``.
     """
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -184,6 +233,12 @@ def split_hyperparams(algo: str, hp: Mapping[str, Any]) -> dict[str, Any]:
         "normalize_kwargs": normalize_kwargs,
     }
     out["callbacks"] = make_callbacks(hp.pop("callback", None))
+    out["warm_start"] = check_warm_start(hp.pop("warm_start", None))
+    frame_stack = hp.pop("frame_stack", 1)
+    frame_stack = 1 if frame_stack is None else frame_stack
+    if isinstance(frame_stack, bool) or not isinstance(frame_stack, int) or frame_stack < 1:
+        raise ValueError(f"frame_stack must be an integer >= 1, got {frame_stack!r}")
+    out["frame_stack"] = frame_stack
     out["env_wrapper"] = hp.pop("env_wrapper", None)
     if out["env_wrapper"] is not None and not isinstance(out["env_wrapper"], str):
         raise ValueError("env_wrapper must be one dotted class name (e.g. agents.wrappers.StayLit)")

@@ -2,12 +2,22 @@
 
 ::
 
-    python -m agents.make_card --algo ppo --run runs/ppo \
-        --command "python -m agents.train --algo ppo"
+    # one run
+    python -m agents.make_card --name ppo --run runs/ppo --command "python -m agents.train ..."
+    # a multi-seed run (softland train --seeds ...): ships the median seed, cards the spread
+    python -m agents.make_card --name ppo --seeds-report runs/ppo-ft5/seeds_report.json \
+        --command "softland train --algo ppo --seeds 0-4 ..."
 
-Writes ``agents/pretrained/<algo>.zip`` (the run's ``best_model.zip``, chosen on the validation
-set), ``<algo>.json`` (machine-readable: training record and test-set figures) and ``<algo>.md``.
-The test set is used here only, once a model is chosen: never for training or model selection.
+Writes ``agents/pretrained/<stem>.zip`` (the run's ``best_model.zip``, chosen on the validation
+set), ``<stem>.json`` (machine-readable: training record, seed statistics, time to solve and
+test-set figures) and ``<stem>.md``. ``<stem>`` is ``--stem``, default the name on
+SoftLanding-v0 and ``<name>-hard`` on SoftLandingHard-v0 (names are unique per env; the card's
+``name`` and ``env`` say where the registry lists it). The test set is used here only, once a
+model is chosen: never for training or model selection.
+
+With ``--seeds-report`` the shipped seed is the median one: the seeds sorted by the project's
+rank (:func:`softland_env.scoring.rank_key`) of their VALIDATION scores at x1, x2 and x3, the
+middle one taken (``--seed`` overrides, and the card then says so).
 """
 
 from __future__ import annotations
@@ -16,7 +26,7 @@ import argparse
 import json
 import platform
 import shutil
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +39,11 @@ from agents.policy import (
     saved_action_transform,
     vecnormalize_path,
 )
+from softland_env import ENV_ID, HARD_ENV_ID, env_params
+from softland_env.scoring import rank_key
 
 TEST_EPISODES = 1000
-DISPERSION_SCALES = (1.0, 2.0)
+DISPERSION_SCALES = (1.0, 2.0, 3.0)
 CARD_KEYS = (
     "p_soft_2",
     "p_soft_6",
@@ -39,6 +51,7 @@ CARD_KEYS = (
     "std",
     "fuel_mean",
     "fuel_bound_ratio",
+    "fuel_same_speed_ratio",
     "p99",
     "max",
     "landed",
@@ -46,77 +59,158 @@ CARD_KEYS = (
     "p_soft_2_ci95",
     "p_soft_6_ci95",
 )
+#: The seed-report aggregates a card carries (metric_scale keys of softland.sweeps).
+SEED_KEYS = (
+    "p_soft_2_x1",
+    "p_soft_2_x2",
+    "p_soft_2_x3",
+    "mean_x1",
+    "fuel_same_speed_ratio_x1",
+    "fuel_bound_ratio_x1",
+    "time_to_solve_s",
+)
 
 
-def test_figures(policy: Any, n: int = TEST_EPISODES) -> dict[str, dict[str, Any]]:
-    """Test-set figures at each dispersion scale: the harness summary plus the std of fuel and of
-    fuel / bound (used by the tests' tolerances)."""
+def test_figures(
+    policy: Any, n: int = TEST_EPISODES, env_id: str = ENV_ID
+) -> dict[str, dict[str, Any]]:
+    """Test-set figures at each dispersion scale: the harness summary (same-speed bound included)
+    plus the std of fuel, of fuel / bound and of fuel / same-speed bound (used by the tests'
+    tolerances)."""
     from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios
-    from softland_env.params import EnvParams
+    from softland_env.harness import evaluate, make_scenarios, same_speed_ratios
 
+    params = env_params(env_id)
     out = {}
     for scale in DISPERSION_SCALES:
         scenarios = make_scenarios(n, split="test", dispersion_scale=scale)
-        bound, _ = fuel_bound(EnvParams(), scenarios)
-        res = evaluate(policy, scenarios, fuel_bound=bound)
+        bound, _ = fuel_bound(params, scenarios)
+        res = evaluate(policy, scenarios, params=params, fuel_bound=bound, same_speed_bound=True)
         fig = {k: res.summary[k] for k in CARD_KEYS}
-        fig["fuel_std"] = float(np.std(res.records["fuel_used"], ddof=1))
-        fig["fuel_bound_ratio_std"] = float(np.std(res.records["fuel_used"] / bound, ddof=1))
+        fuel = res.records["fuel_used"]
+        fig["fuel_std"] = float(np.std(fuel, ddof=1))
+        fig["fuel_bound_ratio_std"] = float(np.std(fuel / bound, ddof=1))
+        ratios = same_speed_ratios(fuel, res.records["fuel_same_speed_bound"])
+        fig["fuel_same_speed_ratio_std"] = float(np.std(ratios, ddof=1))
         out[f"{scale:g}"] = fig
     return out
 
 
+def median_seed(report: Mapping[str, Any]) -> tuple[dict[str, Any], list[int]]:
+    """The median seed of a seeds report by :func:`rank_key` of its validation scores, and the
+    seeds in rank order (best first)."""
+    per_seed = list(report["per_seed"])
+
+    def key(r: Mapping[str, Any]) -> tuple[float, float, float]:
+        return rank_key({float(k.lstrip("x")): v for k, v in r["scores"].items()})
+
+    ordered = sorted(per_seed, key=key)
+    return dict(ordered[(len(ordered) - 1) // 2]), [int(r["seed"]) for r in ordered]
+
+
+def default_stem(name: str, env_id: str) -> str:
+    return name if env_id == ENV_ID else f"{name}-hard" if env_id == HARD_ENV_ID else name
+
+
 def write_card(
-    algo: str, run_dir: Path, command: str, model: str = "best_model.zip", notes: str = ""
+    name: str,
+    run_dir: Path,
+    command: str,
+    model: str = "best_model.zip",
+    notes: str = "",
+    seeds_report: Mapping[str, Any] | None = None,
+    seed_choice: str = "",
+    stem: str | None = None,
 ) -> dict[str, Any]:
-    """Copy ``run_dir/model`` to ``agents/pretrained/<algo>.zip`` and write its card (json + md)."""
+    """Copy ``run_dir/model`` to ``agents/pretrained/<stem>.zip`` and write its card (json + md)."""
+    from agents.train import time_to_solve
+
     run_dir = Path(run_dir)
+    run = json.loads((run_dir / "run.json").read_text())
+    algo, env_id = run["algo"], run.get("env", ENV_ID)
+    stem = stem or default_stem(name, env_id)
     src = run_dir / model
-    dst = PRETRAINED_DIR / f"{algo}.zip"
+    dst = PRETRAINED_DIR / f"{stem}.zip"
     PRETRAINED_DIR.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dst)
     stats = vecnormalize_path(src)
     if stats is not None:
-        shutil.copyfile(stats, PRETRAINED_DIR / f"{algo}_vecnormalize.pkl")
-    run = json.loads((run_dir / "run.json").read_text())
+        shutil.copyfile(stats, PRETRAINED_DIR / f"{stem}_vecnormalize.pkl")
     best = (
         json.loads((run_dir / "best.json").read_text()) if (run_dir / "best.json").is_file() else {}
     )
     config = yaml.safe_load((run_dir / "config.yml").read_text())
-    figures = test_figures(load(dst, algo=algo))
+    figures = test_figures(load(dst, algo=algo), env_id=env_id)
     import stable_baselines3
     import torch
 
-    card = {
-        "name": algo,
+    imitation = run_dir / "imitation"
+    card: dict[str, Any] = {
+        "name": name,
+        "env": env_id,
         "algo": algo,
-        "file": f"{algo}.zip",
+        "file": f"{stem}.zip",
         "command": command,
         "seed": run["seed"],
         "n_envs": run["n_envs"],
         "total_timesteps": run["total_timesteps"],
         "selected_model": model,
         "selected_at_timesteps": best.get("timesteps"),
-        "validation_at_selection": {
-            k: best.get(k)
-            for k in ("p_soft_2", "p_soft_6", "mean", "fuel_mean", "fuel_bound_ratio")
-        },
-        "wall_time_s": round(run["wall_time_s"], 1),
+        "validation_at_selection": best.get("by_scale")
+        or {"1": {k: best.get(k) for k in ("p_soft_2", "p_soft_6", "mean", "fuel_mean")}},
+        "wall_time_s": round(run["wall_time_s"] + run.get("imitation_wall_time_s", 0.0), 1),
+        "imitation_wall_time_s": round(run.get("imitation_wall_time_s", 0.0), 1),
+        "time_to_solve": time_to_solve(run_dir),
         "machine": f"{platform.machine()}, 2 CPU cores, torch threads 1 "
         f"(torch {torch.__version__}, SB3 {stable_baselines3.__version__})",
         "hyperparameters": config,
         # what agents.load replays at inference (recorded in the zip's data; agents.policy)
         "action_transform": saved_action_transform(dst),
+        "warm_start": None,
         "test_set": {"split": "test", "episodes": TEST_EPISODES, "by_dispersion_scale": figures},
         "notes": notes,
     }
-    (PRETRAINED_DIR / f"{algo}.json").write_text(json.dumps(card, indent=2) + "\n")
-    (PRETRAINED_DIR / f"{algo}.md").write_text(markdown(card))
+    if (imitation / "best.json").is_file():
+        start = json.loads((imitation / "best.json").read_text())
+        card["warm_start"] = {
+            "method": json.loads((imitation / "run.json").read_text()).get("method"),
+            "selected_round": start.get("round"),
+            "validation_of_the_start": start.get("by_scale"),
+        }
+    if seeds_report is not None:
+        agg = seeds_report["aggregate"]
+        card["seeds"] = {
+            "seeds": seeds_report["seeds"],
+            "shipped_seed": run["seed"],
+            "why": seed_choice,
+            "evaluation": seeds_report["evaluation"],
+            "method": seeds_report["method"],
+            "wall_time_s": seeds_report.get("wall_time_s"),
+            "backend": seeds_report.get("backend"),
+            "workers": seeds_report.get("workers"),
+            "aggregate": {k: agg[k] for k in SEED_KEYS if k in agg},
+        }
+    path = PRETRAINED_DIR / f"{stem}.json"
+    path.write_text(json.dumps(_finite(card), indent=2) + "\n")
+    (PRETRAINED_DIR / f"{stem}.md").write_text(markdown(card))
     return card
 
 
-def markdown(card: dict[str, Any]) -> str:
+def _finite(x: Any) -> Any:
+    from softland_env.io import strict_json
+
+    return strict_json(x)
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x: float | None, fmt: str = ".4f") -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+def markdown(card: Mapping[str, Any]) -> str:
     """The human-readable model card."""
     rows = []
     for scale, f in card["test_set"]["by_dispersion_scale"].items():
@@ -124,50 +218,133 @@ def markdown(card: dict[str, Any]) -> str:
         rows.append(
             f"| {scale} | {100 * f['p_soft_2']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | "
             f"{100 * f['p_soft_6']:.1f} % | {f['mean']:.3f} | {f['p99']:.2f} | "
-            f"{f['fuel_mean']:.1f} | {f['fuel_bound_ratio']:.4f} |"
+            f"{f['fuel_mean']:.1f} | {f['fuel_bound_ratio']:.4f} | "
+            f"{f.get('fuel_same_speed_ratio', float('nan')):.4f} |"
         )
     hp = yaml.safe_dump(card["hyperparameters"], sort_keys=False).rstrip()
-    v = card["validation_at_selection"]
-    return f"""# Pretrained {card["algo"].upper()} agent for SoftLanding-v0
+    solved = card.get("time_to_solve")
+    solve_text = (
+        "never reached P(Vk <= 2) >= 99 % at x1 on the validation set"
+        if not solved
+        else f"{solved['wall_s']:.0f} s ({solved['wall_s'] / 60:.1f} min) after the start, "
+        f"in its {solved['phase']} phase"
+        + (f" at {solved['timesteps']:,} RL steps" if solved.get("timesteps") else "")
+    )
+    val = card["validation_at_selection"]
+    val_rows = [
+        f"| x{s} | {_pct(v.get('p_soft_2'))} | {_num(v.get('mean'), '.2f')} | "
+        f"{_num(v.get('fuel_same_speed_ratio'))} |"
+        for s, v in val.items()
+    ]
+    parts = [
+        f"# Pretrained {card['algo'].upper()} agent `{card['name']}` for {card['env']}",
+        "",
+        f"File: `agents/pretrained/{card['file']}` (`softland evaluate --env {card['env']} "
+        f'--policy {card["name"]}`, or `agents.load("{Path(card["file"]).stem}")`; action '
+        f"transform at inference: `{card['action_transform']}`).",
+        f"Machine-readable card: `agents/pretrained/{Path(card['file']).stem}.json`.",
+        "",
+        "## Training",
+        "",
+        "```",
+        card["command"],
+        "```",
+        "",
+        f"- shipped: seed {card['seed']}, {card['n_envs']} envs, {card['total_timesteps']:,} "
+        f"RL env steps; wall time {card['wall_time_s']:.0f} s "
+        f"({card['wall_time_s'] / 60:.1f} min; imitation {card['imitation_wall_time_s']:.0f} s "
+        f"of it) on {card['machine']}.",
+        f"- time to solve: {solve_text}.",
+        f"- selected: `{card['selected_model']}` of the run at {card['selected_at_timesteps']} "
+        "RL steps, by the project's rank (worst P(Vk <= 2) over the scales, then P(Vk <= 2) at "
+        "x1, then fuel / same-speed bound at x1) on VALIDATION scenarios:",
+        "",
+        "| validation | P(Vk <= 2) | mean Vk [m/s] | fuel / same-speed bound |",
+        "|---|---|---|---|",
+        *val_rows,
+        "",
+    ]
+    if card.get("warm_start"):
+        ws = card["warm_start"]
+        start_rows = [
+            f"| x{s} | {_pct(v.get('p_soft_2'))} | {_num(v.get('mean'), '.2f')} | "
+            f"{_num(v.get('fuel_same_speed_ratio'))} |"
+            for s, v in (ws.get("validation_of_the_start") or {}).items()
+        ]
+        parts += [
+            f"Warm start: `{ws['method']}` (agents.bc), round {ws['selected_round']} kept; "
+            "what RL started from, on the same validation scenarios:",
+            "",
+            "| imitation start | P(Vk <= 2) | mean Vk [m/s] | fuel / same-speed bound |",
+            "|---|---|---|---|",
+            *start_rows,
+            "",
+        ]
+    if card.get("seeds"):
+        sd = card["seeds"]
+        ev = sd["evaluation"]
+        parts += [
+            f"## Over {len(sd['seeds'])} seeds ({', '.join(map(str, sd['seeds']))})",
+            "",
+            f"Each seed's `best_model.zip` on {ev['episodes_per_scale']} VALIDATION scenarios "
+            f"per scale. Shipped: seed {sd['shipped_seed']}, {sd['why']}. {sd['method']}. "
+            f"Backend {sd['backend']}, {sd['workers']} workers, "
+            f"{_num(sd['wall_time_s'], '.0f')} s for all seeds.",
+            "",
+            "| metric | IQM | 95 % CI | per seed |",
+            "|---|---|---|---|",
+        ]
+        labels = {
+            "p_soft_2_x1": ("P(Vk <= 2) x1", True),
+            "p_soft_2_x2": ("P(Vk <= 2) x2", True),
+            "p_soft_2_x3": ("P(Vk <= 2) x3", True),
+            "mean_x1": ("mean Vk x1 [m/s]", False),
+            "fuel_same_speed_ratio_x1": ("fuel / same-speed bound x1", False),
+            "fuel_bound_ratio_x1": ("fuel / bound x1", False),
+            "time_to_solve_s": ("time to solve [s]", False),
+        }
+        for key, a in sd["aggregate"].items():
+            label, pct = labels[key]
+            digits = ".0f" if key == "time_to_solve_s" else ".4f"
 
-File: `agents/pretrained/{card["file"]}` (load with `agents.load("{card["name"]}")`; action
-transform at inference: `{card["action_transform"]}`).
-Machine-readable card: `agents/pretrained/{card["name"]}.json`.
+            def fmt(x: float | None, pct: bool = pct, digits: str = digits) -> str:
+                return _pct(x) if pct else _num(x, digits)
 
-## Training
-
-```
-{card["command"]}
-```
-
-- seed {card["seed"]}, {card["n_envs"]} envs, {card["total_timesteps"]:,} env steps;
-  wall time {card["wall_time_s"]:.0f} s ({card["wall_time_s"] / 60:.1f} min) on {card["machine"]}.
-- Shipped model: `{card["selected_model"]}` of the run, chosen on 200 VALIDATION scenarios
-  (rank: P(Vk <= 2 m/s), then fuel / bound) at {card["selected_at_timesteps"]} steps:
-  validation p_soft_2 {v["p_soft_2"]}, mean Vk {v["mean"]}, fuel ratio {v["fuel_bound_ratio"]}.
-
-Hyperparameters (rl-zoo3 format):
-
-```yaml
-{hp}
-```
-
-## Test set (1000 scenarios, `make_scenarios(1000, split="test", dispersion_scale=s)`)
-
-| dispersion scale | P(Vk <= 2 m/s) [95 % CI] | P(Vk <= 6 m/s) | mean Vk [m/s] | q99 Vk [m/s] | mean fuel [kg] | fuel / bound |
-|---|---|---|---|---|---|---|
-{chr(10).join(rows)}
-
-Targets of the issue: P(Vk <= 2) >= 99.9 % at scale 1 and >= 99 % at scale 2, fuel / bound <= 1.03.
-
-{card["notes"]}
-"""  # noqa: E501 - the markdown table of the card is one line a row
+            lo, hi = a["ci95"]
+            parts.append(
+                f"| {label} | {fmt(a['iqm'])} | {fmt(lo)} - {fmt(hi)} | "
+                f"{', '.join(fmt(v) for v in a['values'])} |"
+            )
+        parts.append("")
+    parts += [
+        "Hyperparameters:",
+        "",
+        "```yaml",
+        hp,
+        "```",
+        "",
+        f"## Test set ({card['test_set']['episodes']} scenarios, "
+        '`make_scenarios(1000, split="test", dispersion_scale=s)`)',
+        "",
+        "| dispersion scale | P(Vk <= 2 m/s) [95 % CI] | P(Vk <= 6 m/s) | mean Vk [m/s] | "
+        "q99 Vk [m/s] | mean fuel [kg] | fuel / bound | fuel / same-speed bound |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        card["notes"],
+        "",
+    ]
+    return "\n".join(parts)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", required=True)
-    parser.add_argument("--run", required=True, help="the training run's output directory")
+    parser.add_argument("--name", required=True, help="the agent's name in its env's registry")
+    parser.add_argument("--stem", default=None, help="file stem (default: see the module doc)")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--run", help="one training run's output directory")
+    where.add_argument("--seeds-report", help="seeds_report.json of softland train --seeds")
+    parser.add_argument("--seed", type=int, default=None, help="with --seeds-report: ship this")
     parser.add_argument("--command", required=True, help="the exact training command")
     parser.add_argument("--model", default="best_model.zip")
     parser.add_argument("--notes", default="")
@@ -175,7 +352,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    card = write_card(args.algo, Path(args.run), args.command, args.model, args.notes)
+    report, why = None, ""
+    if args.seeds_report:
+        report = json.loads(Path(args.seeds_report).read_text())
+        median, order = median_seed(report)
+        chosen = median
+        why = (
+            f"the median seed by the project's rank of the validation scores (order, best "
+            f"first: {order})"
+        )
+        if args.seed is not None:
+            matches = [r for r in report["per_seed"] if int(r["seed"]) == args.seed]
+            if not matches:
+                parser.error(f"--seed {args.seed} is not in the report's seeds {report['seeds']}")
+            chosen = matches[0]
+            why = f"chosen by hand (--seed {args.seed}); the median seed was {median['seed']}"
+        run_dir = Path(chosen["model"]).parent
+    else:
+        run_dir = Path(args.run)
+    card = write_card(
+        args.name, run_dir, args.command, args.model, args.notes, report, why, args.stem
+    )
     print(json.dumps(card["test_set"], indent=2))
     return 0
 

@@ -44,8 +44,10 @@ __all__ = [
     "detect_algo",
     "load",
     "model_card",
+    "frame_stack_of",
     "record_action_transform",
     "saved_action_transform",
+    "stack_frames",
     "vecnormalize_path",
 ]
 
@@ -203,6 +205,33 @@ def vecnormalize_path(model_path: str | os.PathLike) -> Path | None:
     return next((p for p in candidates if p.is_file()), None)
 
 
+def frame_stack_of(model: Any) -> int:
+    """How many env observations ``model``'s input holds side by side (1: no frame stacking)."""
+    from softland_env.transition import N_OBS
+
+    width = int(np.prod(model.observation_space.shape))
+    return max(width // N_OBS, 1) if width % N_OBS == 0 else 1
+
+
+def stack_frames(
+    stack: np.ndarray | None, observation: np.ndarray, episode_start: Any, k: int
+) -> np.ndarray:
+    """The next frame stack, as SB3's VecFrameStack makes it: oldest first, the newest
+    ``observation`` last; rows whose ``episode_start`` is set (and a missing stack) start from
+    zeros."""
+    obs = np.asarray(observation, dtype=np.float32).reshape(len(observation), -1)
+    n, d = obs.shape
+    if stack is None or np.shape(stack) != (n, k * d):
+        stack = np.zeros((n, k * d), dtype=np.float32)
+    else:
+        stack = np.array(stack, dtype=np.float32, copy=True)
+    if episode_start is not None:
+        stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
+    stack[:, :-d] = stack[:, d:]
+    stack[:, -d:] = obs
+    return stack
+
+
 class InferencePolicy:
     """SB3's ``predict`` on raw observations of the plain env, for a model trained under wrappers.
 
@@ -255,13 +284,24 @@ class InferencePolicy:
         obs = (np.asarray(observation, dtype=np.float64) - self.obs_mean) / self.obs_std
         return np.clip(obs, -self.clip_obs, self.clip_obs).astype(np.float32)
 
+    @property
+    def frame_stack(self) -> int:
+        """Observations the model sees at once (SB3's VecFrameStack in training: its input is
+        that many of the env's observations side by side, oldest first); 1 without stacking."""
+        return frame_stack_of(self.model)
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        actions, state = self.model.predict(
-            self.normalize(observation),
-            state=state,
-            episode_start=episode_start,
-            deterministic=deterministic,
-        )
+        k = self.frame_stack
+        if k > 1:  # the recurrent state is the stack, rebuilt as VecFrameStack builds it
+            state = stack_frames(state, observation, episode_start, k)
+            actions, _ = self.model.predict(self.normalize(state), deterministic=deterministic)
+        else:
+            actions, state = self.model.predict(
+                self.normalize(observation),
+                state=state,
+                episode_start=episode_start,
+                deterministic=deterministic,
+            )
         if self.action_transform is not None:
             actions = _transforms()[self.action_transform](observation, actions)
         return actions, state

@@ -49,7 +49,7 @@ from agents.config import OFF_POLICY, import_dotted, load_hyperparams, split_hyp
 from agents.dataclass_cli import arg, parse
 from agents.policy import InferencePolicy, algo_class, record_action_transform
 from agents.wrappers import ACTION_TRANSFORMS, VEC_FORMS
-from softland_env import ENV_ID
+from softland_env import ENV_ID, ENV_IDS, env_params
 from softland_env.params import EnvParams
 from softland_env.scoring import rank_key
 
@@ -81,6 +81,9 @@ class TrainArgs:
     """Everything a training run takes; each field is also a ``softland train`` option."""
 
     algo: str = arg("ppo", "algorithm", choices=ALGOS)
+    env: str = arg(
+        ENV_ID, "env id to train on (its entry of the hyperparameter file)", choices=ENV_IDS
+    )
     config: str | Path | Mapping[str, Any] | None = arg(
         None, "rl-zoo3 YAML file, or (Python) a mapping; default agents/hyperparams/<algo>.yml"
     )
@@ -105,6 +108,7 @@ class TrainArgs:
         self.algo = str(self.algo).lower()
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
+        env_params(self.env)  # an unknown id raises, listing the known ones
         for name, low in (
             ("total_timesteps", 1),
             ("n_envs", 1),
@@ -138,14 +142,31 @@ def make_train_env(
     seed: int,
     env_kwargs: Mapping[str, Any] | None = None,
     env_wrapper: str | None = None,
+    frame_stack: int = 1,
+    env_id: str = ENV_ID,
 ):
-    """The training VecEnv: the native batched SB3 VecEnv when it is there, else DummyVecEnv.
+    """The training VecEnv of ``env_id``: the native batched SB3 VecEnv when it is there, else
+    DummyVecEnv, then SB3's VecFrameStack when ``frame_stack > 1``.
 
     Both report ``info["episode"]``, ``terminal_observation`` and ``is_success`` the SB3 way.
     Switching front end is this one function. ``env_wrapper``: dotted name of a gym wrapper
-    (rl-zoo3's key); on the native VecEnv its VecEnv form (``agents.wrappers.VEC_FORMS``).
+    (rl-zoo3's key); on the native VecEnv its VecEnv form (``agents.wrappers.VEC_FORMS``). The
+    stack sits outside the wrapper: the action transform reads the env's own observation.
     """
-    env_kwargs = dict(env_kwargs or {})
+    venv = _train_vec_env(n_envs, seed, dict(env_kwargs or {}), env_wrapper, env_id)
+    if frame_stack > 1:
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        venv = VecFrameStack(venv, frame_stack)
+    return venv
+
+
+def _train_vec_env(
+    n_envs: int, seed: int, env_kwargs: dict[str, Any], env_wrapper: str | None, env_id: str
+):
+    from softland_env import env_params
+
+    params = env_params(env_id)
     wrapper_class = import_dotted(env_wrapper, "env_wrapper") if env_wrapper is not None else None
     try:
         from softland_env.sb3_vec import SoftLandingVecEnv  # native: one compiled call per step
@@ -156,13 +177,13 @@ def make_train_env(
         and NATIVE_VEC_ENV
         and (env_wrapper is None or env_wrapper in VEC_FORMS)
     ):
-        venv = SoftLandingVecEnv(n_envs, seed=seed, **env_kwargs)
+        venv = SoftLandingVecEnv(n_envs, seed=seed, params=params, **env_kwargs)
         return VEC_FORMS[env_wrapper](venv) if env_wrapper is not None else venv
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     return make_vec_env(
-        ENV_ID,
+        env_id,
         n_envs=n_envs,
         seed=seed,
         env_kwargs=env_kwargs,
@@ -238,6 +259,83 @@ def _complete_zip(path: Path) -> bool:
 # -- 4. periodic evaluation on the harness's validation set ----------------------------------------
 
 
+#: Dispersion scales of the periodic validation evaluation. The rank is the leaderboard's rule over
+#: all of them (:func:`softland_env.scoring.rank_key`: worst P(Vk <= 2), then P(Vk <= 2) at x1,
+#: then fuel at equal landing speed), so a run does not keep a model that is frugal at x1 and
+#: fragile at x3.
+EVAL_SCALES = (1.0, 3.0)
+#: Summary keys written per evaluation and scale.
+EVAL_KEYS = (
+    "p_soft_2",
+    "p_soft_6",
+    "mean",
+    "fuel_mean",
+    "fuel_bound_ratio",
+    "fuel_same_speed_ratio",
+    "return_mean",
+    "landed",
+)
+
+
+class ValidationSet:
+    """VALIDATION scenarios at each of ``scales`` with their fuel bounds, scored as the
+    leaderboard scores (same-speed fuel bound included). ``score(policy)`` returns
+    ``{scale: {key: value}}`` (keys :data:`EVAL_KEYS`); :func:`rank_key` ranks that directly."""
+
+    def __init__(
+        self,
+        n_episodes: int = EVAL_EPISODES,
+        scales: Sequence[float] = EVAL_SCALES,
+        env_kwargs: Mapping[str, Any] | None = None,
+        env_id: str = ENV_ID,
+    ) -> None:
+        from softland_env.bound import fuel_bound
+        from softland_env.harness import make_scenarios
+
+        self.params = env_params(env_id)
+        self.env_kwargs = {
+            k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
+        }
+        self.sets = {
+            float(s): make_scenarios(n_episodes, split="validation", dispersion_scale=float(s))
+            for s in scales
+        }
+        self.bounds = {s: fuel_bound(self.params, sc)[0] for s, sc in self.sets.items()}
+
+    def score(self, policy: Any) -> dict[float, dict[str, float]]:
+        from softland_env.harness import evaluate
+
+        out = {}
+        for scale, scenarios in self.sets.items():
+            s = evaluate(
+                policy,
+                scenarios,
+                params=self.params,
+                fuel_bound=self.bounds[scale],
+                same_speed_bound=True,
+                env_kwargs=self.env_kwargs,
+            ).summary
+            out[scale] = {k: float(s[k]) for k in EVAL_KEYS}
+        return out
+
+
+def evaluation_record(scores: Mapping[float, Mapping[str, float]], **extra: Any) -> dict[str, Any]:
+    """One line of ``evaluations.jsonl``: the lowest scale's figures flat (as before several
+    scales were scored), every scale under ``by_scale``, and the rank."""
+    first = scores[min(scores)]
+    return {
+        **extra,
+        **first,
+        "by_scale": {f"{s:g}": dict(v) for s, v in scores.items()},
+        "rank": list(rank_key(scores)),
+    }
+
+
+def record_rank(record: Mapping[str, Any]) -> tuple[float, float, float]:
+    """The rank of a saved evaluation record (its ``by_scale`` figures when it has them)."""
+    return rank_key(record.get("by_scale") or record)
+
+
 def harness_eval_callback(
     output_dir: Path,
     eval_freq: int,
@@ -245,37 +343,38 @@ def harness_eval_callback(
     env_kwargs: Mapping[str, Any] | None = None,
     action_transform: str | None = None,
     verbose: int = 1,
+    scales: Sequence[float] = EVAL_SCALES,
+    wall_offset: float = 0.0,
+    env_id: str = ENV_ID,
+    select_after: int = 0,
 ):
-    """An SB3 callback scoring the model on ``n_episodes`` VALIDATION scenarios every ``eval_freq``
-    steps.
+    """An SB3 callback scoring the model on ``n_episodes`` VALIDATION scenarios per scale of
+    ``scales`` every ``eval_freq`` steps (:class:`ValidationSet`).
 
     Keeps ``best_model.zip``: the first evaluation with the lowest
-    :func:`softland_env.scoring.rank_key` of its summary (ascending = best first), and appends
-    every evaluation to ``evaluations.jsonl``. Built in a function so that SB3 is imported only
-    when training.
+    :func:`softland_env.scoring.rank_key` over the scales (ascending = best first), and appends
+    every evaluation to ``evaluations.jsonl``. Evaluations at or before ``select_after`` steps
+    are logged but never kept (a warm start's frozen actor: the imitation itself, not an RL
+    result). Its ``wall_s`` counts from the start of learning
+    plus ``wall_offset`` seconds spent before it (a warm start's imitation). Built in a function
+    so that SB3 is imported only when training.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios
-
-    eval_env_kwargs = {
-        k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
-    }
-    scenarios = make_scenarios(n_episodes, split="validation")
-    bound, _ = fuel_bound(EnvParams(), scenarios)
+    validation = ValidationSet(n_episodes, scales, env_kwargs, env_id)
 
     class _HarnessEval(BaseCallback):
         def __init__(self) -> None:
             super().__init__(verbose)
             self.best: tuple | None = None
             self.last_eval = 0
+            self.start_wall = time.perf_counter() - wall_offset
 
         def _init_callback(self) -> None:
             self.last_eval = self.num_timesteps  # resumed runs: next evaluation eval_freq later
             best_file = output_dir / "best.json"
             if best_file.is_file():  # resumed run: keep the best so far (its key recomputed)
-                self.best = rank_key(json.loads(best_file.read_text()))
+                self.best = record_rank(json.loads(best_file.read_text()))
 
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last_eval >= eval_freq:
@@ -289,56 +388,148 @@ def harness_eval_callback(
 
         def run_eval(self) -> None:
             t0 = time.perf_counter()
-            res = evaluate(
-                eval_policy(self.model, action_transform),
-                scenarios,
-                fuel_bound=bound,
-                env_kwargs=eval_env_kwargs,
+            scores = validation.score(eval_policy(self.model, action_transform))
+            for scale, s in scores.items():
+                for key in EVAL_KEYS:
+                    self.logger.record(f"eval_x{scale:g}/{key}", s[key])
+            key = rank_key(scores)
+            record = evaluation_record(
+                scores,
+                timesteps=int(self.num_timesteps),
+                seconds=time.perf_counter() - t0,
+                wall_s=time.perf_counter() - self.start_wall,
             )
-            s = res.summary
-            for key in (
-                "p_soft_2",
-                "p_soft_6",
-                "mean",
-                "fuel_mean",
-                "fuel_bound_ratio",
-                "return_mean",
-            ):
-                self.logger.record(f"eval/{key}", float(s[key]))
-            key = rank_key(s)
-            record = {
-                "timesteps": int(self.num_timesteps),
-                "p_soft_2": s["p_soft_2"],
-                "p_soft_6": s["p_soft_6"],
-                "mean": s["mean"],
-                "fuel_mean": s["fuel_mean"],
-                "fuel_bound_ratio": s["fuel_bound_ratio"],
-                "return_mean": s["return_mean"],
-                "landed": s["landed"],
-                "seconds": time.perf_counter() - t0,
-            }
+            selectable = self.num_timesteps > select_after
+            record["selectable"] = selectable
             with open(output_dir / "evaluations.jsonl", "a") as f:
                 f.write(json.dumps(record) + "\n")
-            improved = self.best is None or key < self.best
+            improved = selectable and (self.best is None or key < self.best)
             if improved:
                 self.best = key
                 save_model(self.model, output_dir / "best_model.zip", action_transform)
                 venv = self.model.get_vec_normalize_env()
                 if venv is not None:
                     venv.save(str(output_dir / "best_vecnormalize.pkl"))
-                (output_dir / "best.json").write_text(
-                    json.dumps({**record, "rank": list(key)}, indent=2)
-                )
+                (output_dir / "best.json").write_text(json.dumps(record, indent=2))
             if self.verbose:
+                cells = " ".join(
+                    f"x{sc:g}: P2={v['p_soft_2']:.3f} Vk={v['mean']:.2f} "
+                    f"fuel/same-speed={v['fuel_same_speed_ratio']:.4f}"
+                    for sc, v in scores.items()
+                )
                 print(
-                    f"[eval {self.num_timesteps:>9d}] p_soft_2={s['p_soft_2']:.3f} "
-                    f"p_soft_6={s['p_soft_6']:.3f} mean Vk={s['mean']:.2f} m/s "
-                    f"fuel={s['fuel_mean']:.0f} kg ratio={s['fuel_bound_ratio']:.4f}"
-                    f"{' *best*' if improved else ''}",
+                    f"[eval {self.num_timesteps:>9d}] {cells}{' *best*' if improved else ''}",
                     flush=True,
                 )
 
+        def _on_training_start(self) -> None:
+            self.start_wall = time.perf_counter() - wall_offset
+
     return _HarnessEval()
+
+
+def time_to_solve(
+    run_dir: str | Path, threshold: float = 0.99, scale: str = "1"
+) -> dict[str, Any] | None:
+    """When a run first reached P(Vk <= 2) >= ``threshold`` at dispersion ``scale`` on the
+    validation set: ``{"wall_s", "timesteps", "phase"}`` from its evaluation logs (a warm start's
+    imitation rounds first, ``phase`` "imitation" with ``timesteps`` None; the RL evaluations'
+    ``wall_s`` already include the imitation). None if it never did, or logged no wall time."""
+    run_dir = Path(run_dir)
+    logs = [("imitation", run_dir / "imitation" / "evaluations.jsonl")]
+    logs.append(("rl", run_dir / "evaluations.jsonl"))
+    for phase, path in logs:
+        if not path.is_file():
+            continue
+        for line in path.read_text().splitlines():
+            rec = json.loads(line)
+            figures = (rec.get("by_scale") or {}).get(scale, rec if scale == "1" else {})
+            if "wall_s" in rec and figures.get("p_soft_2", 0.0) >= threshold:
+                steps = rec.get("timesteps") if phase == "rl" else None
+                return {"wall_s": float(rec["wall_s"]), "timesteps": steps, "phase": phase}
+    return None
+
+
+# -- 4b. warm start: imitation of the guidance, then RL ------------------------------------------
+
+
+def warm_start(
+    model: Any,
+    algo: str,
+    hp: Mapping[str, Any],
+    warm: Mapping[str, Any],
+    seed: int,
+    output_dir: Path,
+    action_transform: str | None,
+    env_id: str = ENV_ID,
+) -> float:
+    """Fit ``model``'s actor to the guidance by DAgger (:func:`agents.bc.imitate`, under the run's
+    own action transform, into ``output_dir/imitation``) and load the result into ``model``.
+    SAC/TD3: the actor's log std is then reset to ``warm["actor_log_std"]`` (the imitation fits the
+    mean only). Returns the imitation's wall time [s]."""
+    from agents.bc import ImitateArgs, imitate  # agents.bc builds on this module's helpers
+
+    t0 = time.perf_counter()
+    start = imitate(
+        ImitateArgs(
+            algo=algo,
+            env=env_id,
+            config={k: v for k, v in hp.items() if k != "warm_start"},
+            output_dir=output_dir / "imitation",
+            seed=seed,
+            action_transform=action_transform or "stay_lit",
+            **warm["imitation"],
+        )
+    )
+    model.set_parameters(str(start), exact_match=True)
+    log_std = warm.get("actor_log_std")
+    layer = getattr(getattr(model.policy, "actor", None), "log_std", None)
+    if log_std is not None and isinstance(layer, torch.nn.Linear):
+        with torch.no_grad():
+            layer.weight.zero_()
+            layer.bias.fill_(float(log_std))
+    if warm.get("behavior_penalty", 0.0) > 0:
+        regularize_towards_start(model, float(warm["behavior_penalty"]))
+    return time.perf_counter() - t0
+
+
+def regularize_towards_start(model: Any, weight: float) -> None:
+    """SAC: add ``weight * |mu(s) - mu_start(s)|^2`` to the actor's loss, ``mu`` the actor's
+    deterministic action and ``mu_start`` that of its imitation start (a policy constraint in the
+    manner of TD3+BC, Fujimoto & Gu 2021). The critics' targets are left alone.
+
+    Why: the critics only ever see actions near the imitated ones; where they extrapolate, the
+    actor followed them, and every SAC probe without this collapsed within 50-150k steps of the
+    actor's release. A penalty on the sampled action (BRAC's value penalty) also entered the
+    targets and grew with the policy's own noise; this one does neither.
+
+    SB3's SAC forms the actor loss as ``ent_coef * log_prob - Q`` from
+    ``actor.action_log_prob(obs)`` called with gradients on (the targets call it under
+    ``no_grad``), so the penalty is added there, divided by the entropy coefficient. A
+    training-time patch of this model object only: nothing of it is saved, and the saved policy
+    is a plain SB3 SACPolicy."""
+    actor = model.policy.actor
+    start = model.policy.make_actor()  # a fresh copy (deepcopy fails once a forward ran)
+    start.load_state_dict(actor.state_dict())
+    start.requires_grad_(False)
+    plain = actor.action_log_prob
+
+    def action_log_prob(obs):
+        actions, log_prob = plain(obs)
+        if not torch.is_grad_enabled():  # the critics' targets: unchanged
+            return actions, log_prob
+        with torch.no_grad():
+            reference = start(obs, deterministic=True)
+            alpha = (
+                torch.exp(model.log_ent_coef.detach())
+                if getattr(model, "log_ent_coef", None) is not None
+                else model.ent_coef_tensor
+            )
+        mean_action = actor(obs, deterministic=True)
+        penalty = weight * ((mean_action - reference) ** 2).sum(dim=-1)
+        return actions, log_prob + penalty / alpha
+
+    actor.action_log_prob = action_log_prob
 
 
 # -- 5. the run ------------------------------------------------------------------------------------
@@ -355,7 +546,7 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
     cls = algo_class(algo)
     output_dir = args.run_dir
     output_dir.mkdir(parents=True, exist_ok=True)
-    hp = load_hyperparams(algo, args.config)
+    hp = load_hyperparams(algo, args.config, args.env)
     settings = split_hyperparams(algo, hp)
     n_envs = int(args.n_envs if args.n_envs is not None else settings["n_envs"])
     total = int(
@@ -367,7 +558,14 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
     action_transform = ACTION_TRANSFORMS.get(settings["env_wrapper"])
 
     # 5.1 environments
-    env = make_train_env(n_envs, seed, settings["env_kwargs"], settings["env_wrapper"])
+    env = make_train_env(
+        n_envs,
+        seed,
+        settings["env_kwargs"],
+        settings["env_wrapper"],
+        settings["frame_stack"],
+        args.env,
+    )
     gamma = float(model_kwargs.get("gamma", 0.99))
 
     # 5.2 model: fresh, or the newest checkpoint
@@ -399,14 +597,29 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
         )
         (output_dir / "evaluations.jsonl").unlink(missing_ok=True)
         (output_dir / "best.json").unlink(missing_ok=True)
+    # 5.2b warm start (fresh runs only): the actor imitates the guidance first (agents.bc)
+    warm = settings["warm_start"]
+    imitation_wall = 0.0
+    if warm is not None and ckpt is None:
+        imitation_wall = warm_start(
+            model, algo, hp, warm, seed, output_dir, action_transform, args.env
+        )
+    elif ckpt is not None and (output_dir / "imitation" / "run.json").is_file():
+        imitation_wall = json.loads((output_dir / "imitation" / "run.json").read_text())[
+            "wall_time_s"
+        ]
     (output_dir / "config.yml").write_text(
-        yaml.safe_dump({ENV_ID: {**hp, "n_envs": n_envs, "n_timesteps": total}})
+        yaml.safe_dump({args.env: {**hp, "n_envs": n_envs, "n_timesteps": total}})
     )
 
     # 5.3 callbacks: the file's, checkpoints, validation evaluation
     from stable_baselines3.common.callbacks import CallbackList
 
     callbacks = list(settings["callbacks"])
+    if warm is not None and warm["freeze_actor_steps"] > 0:
+        from agents.callbacks import FreezeActor
+
+        callbacks.append(FreezeActor(warm["freeze_actor_steps"]))
     if args.checkpoint_freq > 0:
         callbacks.append(
             checkpoint_callback(
@@ -427,6 +640,9 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
                 settings["env_kwargs"],
                 action_transform,
                 verbose=1,
+                wall_offset=imitation_wall,
+                env_id=args.env,
+                select_after=warm["freeze_actor_steps"] if warm is not None else 0,
             )
         )
 
@@ -455,11 +671,13 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
     previous = json.loads(run_file.read_text()) if (ckpt is not None and run_file.is_file()) else {}
     run = {
         "algo": algo,
+        "env": args.env,
         "seed": seed,
         "n_envs": n_envs,
         "total_timesteps": total,
         "num_timesteps": int(model.num_timesteps),
         "wall_time_s": float(previous.get("wall_time_s", 0.0)) + wall,
+        "imitation_wall_time_s": imitation_wall,
         "resumed": ckpt is not None or bool(previous.get("resumed", False)),
         "argv": sys.argv,
         "torch_threads": torch.get_num_threads(),

@@ -25,6 +25,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 #: Smallest positive command: engine lit at minimum flow (195 kg/s).
 MIN_LIT = 1e-6
 THROTTLE_OBS = 3
+IGNITIONS_OBS = 5
 
 
 def stay_lit(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -43,6 +44,38 @@ def lit_throttle(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     lit = obs[:, THROTTLE_OBS] > 0
     acts[lit] = np.maximum(0.5 * (np.clip(acts[lit], -1.0, 1.0) + 1.0), MIN_LIT)
     return acts.reshape(np.shape(actions))
+
+
+def started_throttle(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """As :func:`lit_throttle`, keyed on the ignition having been commanded (observation 5, the
+    ignitions left, below 1) instead of on the flow: with an ignition delay
+    (``SoftLandingHard-v0``) the flow reads 0 for the delay's cycles after the command, and a
+    command ``a <= 0`` then would abort the ignition."""
+    obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
+    acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
+    started = _started(obs)
+    acts[started] = np.maximum(0.5 * (np.clip(acts[started], -1.0, 1.0) + 1.0), MIN_LIT)
+    return acts.reshape(np.shape(actions))
+
+
+def _started(obs: np.ndarray) -> np.ndarray:
+    return (obs[:, IGNITIONS_OBS] < 1.0 - 1e-6) | (obs[:, THROTTLE_OBS] > 0)
+
+
+def policy_action(obs: np.ndarray, env_actions: np.ndarray, transform: str | None) -> np.ndarray:
+    """The policy output that ``transform`` turns into ``env_actions``: the label an imitation
+    fit needs (:mod:`agents.bc`). The inverse of :func:`stay_lit` (identity) and of
+    :func:`lit_throttle` and :func:`started_throttle` (``2 a - 1`` where they map: the throttle
+    floor is -1)."""
+    obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
+    acts = np.array(env_actions, dtype=np.float32).reshape(obs.shape[0], -1)
+    if transform in (None, "stay_lit"):
+        return acts.reshape(np.shape(env_actions))
+    if transform not in ("lit_throttle", "started_throttle"):
+        raise ValueError(f"unknown action transform {transform!r}; known: {sorted(TRANSFORMS)}")
+    lit = obs[:, THROTTLE_OBS] > 0 if transform == "lit_throttle" else _started(obs)
+    acts[lit] = np.clip(2.0 * acts[lit] - 1.0, -1.0, 1.0)
+    return acts.reshape(np.shape(env_actions))
 
 
 class StayLit(gym.Wrapper):
@@ -96,12 +129,33 @@ class VecLitThrottle(VecStayLit):
     transform = staticmethod(lit_throttle)
 
 
+class StartedThrottle(StayLit):
+    """Single-env form of :func:`started_throttle`."""
+
+    transform = staticmethod(started_throttle)
+
+
+class VecStartedThrottle(VecStayLit):
+    """VecEnv form of :func:`started_throttle`."""
+
+    transform = staticmethod(started_throttle)
+
+
 #: dotted name of a gym wrapper -> its VecEnv form, for the native training VecEnv.
-VEC_FORMS = {"agents.wrappers.StayLit": VecStayLit, "agents.wrappers.LitThrottle": VecLitThrottle}
+VEC_FORMS = {
+    "agents.wrappers.StayLit": VecStayLit,
+    "agents.wrappers.LitThrottle": VecLitThrottle,
+    "agents.wrappers.StartedThrottle": VecStartedThrottle,
+}
 #: dotted name of a gym wrapper -> its action transform at inference.
 ACTION_TRANSFORMS = {
     "agents.wrappers.StayLit": "stay_lit",
     "agents.wrappers.LitThrottle": "lit_throttle",
+    "agents.wrappers.StartedThrottle": "started_throttle",
 }
 #: action transform name -> function of (observations, actions)
-TRANSFORMS = {"stay_lit": stay_lit, "lit_throttle": lit_throttle}
+TRANSFORMS = {
+    "stay_lit": stay_lit,
+    "lit_throttle": lit_throttle,
+    "started_throttle": started_throttle,
+}

@@ -113,6 +113,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
     and lag (see the module docstring)."""
 
     name = "filtered-guidance"
+    lit_memory_slot = _LIT  # the memory column set once the engine is commanded lit
 
     def __init__(self, stage: EnvParams | None = None, **tuning: float) -> None:
         super().__init__(stage)

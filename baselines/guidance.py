@@ -36,6 +36,7 @@ class GuidancePolicy(BaselinePolicy):
 
     name = "guidance"
     memory_size = 3  # lit flag, kappa (drag area per mass), mass at the kappa measurement
+    lit_memory_slot = 0  # the memory column set once the engine is commanded lit
 
     def __init__(
         self, stage: EnvParams | None = None, ignition_margin: float = DEFAULT_IGNITION_MARGIN

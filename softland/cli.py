@@ -286,6 +286,14 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             episodes=args.episodes,
             progress=not args.no_progress,
         )
+    if "SoftLandingHard-v0" in sections and not args.no_frontier:
+        frontiers["SoftLandingHard-v0"] = guidance_frontier(
+            sections["SoftLandingHard-v0"],
+            env_params("SoftLandingHard-v0"),
+            episodes=args.episodes,
+            progress=not args.no_progress,
+            classical="filtered-guidance",
+        )
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():
         print(f"\n{env_id}\n" + terminal_table(entries, scales))

@@ -140,6 +140,7 @@ class Frontier:
     curve: list[tuple[float, float, float]]
     points: list[tuple[str, float, float]]
     episodes: int
+    classical: str = "guidance"  # whose margin is swept: "guidance" or "filtered-guidance"
 
 
 def guidance_frontier(
@@ -148,10 +149,18 @@ def guidance_frontier(
     episodes: int = DEFAULT_EPISODES,
     margins: tuple[float, ...] = FRONTIER_MARGINS,
     progress: bool = False,
+    classical: str = "guidance",
 ) -> Frontier:
-    """Sweep the guidance's one parameter on the VALIDATION set (never the test set) and fly every
-    other ranked policy of ``entries`` on the same scenarios."""
+    """Sweep the ignition margin of ``classical`` ("guidance", or "filtered-guidance" on the Hard
+    tier, where the plain guidance does not land) on the VALIDATION set (never the test set) and
+    fly every other ranked policy of ``entries`` on the same scenarios."""
+    from baselines.filtered_guidance import FilteredGuidancePolicy
     from baselines.guidance import GuidancePolicy
+
+    classes = {"guidance": GuidancePolicy, "filtered-guidance": FilteredGuidancePolicy}
+    if classical not in classes:
+        raise ValueError(f"classical must be one of {sorted(classes)}, got {classical!r}")
+    make_classical = classes[classical]
 
     sets = {
         scale: make_scenarios(
@@ -171,16 +180,16 @@ def guidance_frontier(
     others = [
         e
         for e in entries
-        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name != "guidance")
+        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name != classical)
     ]
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(margins) + len(others), desc="guidance frontier", unit="policy")
+        bar = tqdm(total=len(margins) + len(others), desc=f"{classical} frontier", unit="policy")
     curve = []
     for margin in margins:
-        curve.append((margin, *fly(GuidancePolicy(params, ignition_margin=margin))))
+        curve.append((margin, *fly(make_classical(params, ignition_margin=margin))))
         if bar is not None:
             bar.update(1)
     points = []
@@ -190,20 +199,21 @@ def guidance_frontier(
             bar.update(1)
     if bar is not None:
         bar.close()
-    return Frontier(curve, points, episodes)
+    return Frontier(curve, points, episodes, classical)
 
 
-def frontier_markdown(frontier: Frontier) -> str:
+def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") -> str:
     """The frontier as tables: the curve, then each policy and whether it beats the curve (it
     does when some curve point is both thirstier and no safer, with at least one strictly)."""
+    c = frontier.classical
     lines = [
-        f"\n### Fuel versus safety against the guidance's frontier (validation set, "
+        f"\n### Fuel versus safety against the {c} frontier (validation set, "
         f"{frontier.episodes} scenarios per level)\n",
-        "The guidance's ignition margin swept; fuel / same-speed bound at x1, "
+        f"The {c}'s ignition margin swept; fuel / same-speed bound at x1, "
         "P(Vk <= 2 m/s) at x3. "
-        "A policy beats classical guidance where it sits above and to the left of this curve "
-        "(results/frontier.png).\n",
-        "| guidance margin | fuel/same-speed bound x1 | P(Vk<=2) x3 % |",
+        f"A policy beats the {c} where it sits above and to the left of this curve "
+        f"({figure}).\n",
+        f"| {c} margin | fuel/same-speed bound x1 | P(Vk<=2) x3 % |",
         "|---|---|---|",
     ]
     lines += [f"| {m:g} | {f:.4f} | {100 * p:.1f} |" for m, f, p in frontier.curve]
@@ -261,8 +271,8 @@ def markdown_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
 ENV_NOTES = {
     "SoftLanding-v0": ("the study's model", ""),
     "SoftLandingHard-v0": (
-        "engine ignition delay and lag, noisy sensors one cycle late (docs/physics.md); the "
-        "shipped agents are the v0 ones, flown as they are",
+        "engine ignition delay and lag, noisy sensors one cycle late (docs/physics.md); agents "
+        "trained for it by name, the v0 agents flown as they are as name@SoftLanding-v0",
         "_hard",
     ),
 }
@@ -292,14 +302,14 @@ def write_outputs(
         "zero-speed touchdown, as before.\n"
     )
     for env_id, entries in sections.items():
-        note, _suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
+        note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
         md += (
             f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n"
             + markdown_table(entries, scales)
             + "\n"
         )
         if frontiers and env_id in frontiers:
-            md += frontier_markdown(frontiers[env_id])
+            md += frontier_markdown(frontiers[env_id], f"results/frontier{suffix}.png")
     paths = {
         "md": out / "leaderboard.md",
         "csv": out / "leaderboard.csv",
@@ -360,7 +370,8 @@ def write_outputs(
                 fr.curve,
                 fr.points,
                 out / f"frontier{suffix}.png",
-                f"{env_id}: learned policies against the guidance's frontier (validation set)",
+                f"{env_id}: learned policies against the {fr.classical} frontier (validation set)",
+                curve_label=f"{fr.classical}, ignition margin swept",
             )
     return paths
 

@@ -68,30 +68,45 @@ BASELINES: tuple[PolicySpec, ...] = (
 )
 
 
-def agent_env(name: str) -> str:
-    """The env a shipped agent was trained for (its model card's ``env``; the cards before
-    SoftLandingHard-v0 existed are SoftLanding-v0's)."""
-    return str(agents.model_card(name).get("env", ENV_ID))
+def agent_env(stem: str) -> str:
+    """The env a shipped agent (file ``agents/pretrained/<stem>.zip``) was trained for: its model
+    card's ``env`` (the cards before SoftLandingHard-v0 existed are SoftLanding-v0's)."""
+    return str(agents.model_card(stem).get("env", ENV_ID))
+
+
+def agent_name(stem: str) -> str:
+    """A shipped agent's name in the env it was trained for: its card's ``name`` (the file stem
+    where the card has none). Names are unique per env, not across envs: SoftLanding-v0's ``ppo``
+    is ``ppo.zip``, SoftLandingHard-v0's is ``ppo-hard.zip``."""
+    return str(agents.model_card(stem).get("name", stem))
+
+
+def _shipped() -> dict[tuple[str, str], str]:
+    """(env id, name) -> file stem of every shipped agent."""
+    return {(agent_env(stem), agent_name(stem)): stem for stem in agents.available()}
 
 
 def agents_for(env_id: str) -> list[str]:
-    """The shipped agents trained for ``env_id``: what ``--policy NAME`` finds there."""
-    return [name for name in agents.available() if agent_env(name) == env_id]
+    """The names of the shipped agents trained for ``env_id``: what ``--policy NAME`` finds
+    there."""
+    return sorted(name for env, name in _shipped() if env == env_id)
 
 
-def _agent_spec(name: str, env_id: str) -> PolicySpec:
+def _agent_spec(stem: str, env_id: str) -> PolicySpec:
     """A shipped agent's row in ``env_id``'s leaderboard: under its name in the env it was trained
     for, as ``name@trained-env`` (flown as it is) in any other."""
-    card = agents.model_card(name)
+    card = agents.model_card(stem)
     how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
-    trained = agent_env(name)
+    if card.get("warm_start"):
+        how = "RL fine-tuned from an imitation start"
+    trained, name = agent_env(stem), agent_name(stem)
     if trained == env_id:
-        return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(name))
+        return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(stem))
     return PolicySpec(
         f"{name}@{trained}",
         "agent",
         f"pretrained on {trained} ({how}), as it is",
-        lambda _params: agents.load(name),
+        lambda _params: agents.load(stem),
     )
 
 
@@ -116,7 +131,7 @@ def policy_names(env_id: str = ENV_ID) -> tuple[str, ...]:
     """Names ``softland evaluate --env ENV --policy`` accepts (besides the path of a saved model):
     the baselines, the agents trained for that env, and ``name@env`` for any other shipped agent."""
     own = agents_for(env_id)
-    others = [f"{n}@{agent_env(n)}" for n in agents.available() if n not in own]
+    others = sorted(f"{name}@{env}" for env, name in _shipped() if env != env_id)
     return tuple(s.name for s in BASELINES if s.evaluable) + tuple(own) + tuple(others)
 
 
@@ -131,23 +146,25 @@ def _load_model(name_or_path: str) -> Any:
 
 def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
     """What ``name_or_path`` names in ``env_id``, without building or loading it:
-    ``("baseline", PolicySpec)``, ``("agent", shipped name)`` or ``("model", path)``.
+    ``("baseline", PolicySpec)``, ``("agent", file stem)`` or ``("model", path)``.
     ``ValueError`` for an unknown name, or an agent of another env asked for by its bare name."""
     env_params(env_id)  # an unknown id raises, listing the known ones
     for spec in BASELINES:
         if spec.evaluable and spec.name == name_or_path:
             return "baseline", spec
-    if name_or_path in agents_for(env_id):
-        return "agent", name_or_path
+    shipped = _shipped()
+    if (env_id, name_or_path) in shipped:
+        return "agent", shipped[(env_id, name_or_path)]
     name, _, trained = name_or_path.partition("@")
-    if trained and name in agents.available() and agent_env(name) == trained:
-        return "agent", name  # an agent of another env, flown as it is
-    if name_or_path in agents.available():
+    if trained and (trained, name) in shipped:
+        return "agent", shipped[(trained, name)]  # an agent of another env, flown as it is
+    elsewhere = sorted(env for env, n in shipped if n == name_or_path)
+    if elsewhere:
         raise ValueError(
             f"no shipped agent {name_or_path!r} for {env_id}: the agents trained for it are "
             f"{agents_for(env_id) or 'none'}; {name_or_path!r} was trained for "
-            f"{agent_env(name_or_path)} (fly it here as it is with --policy "
-            f"{name_or_path}@{agent_env(name_or_path)})"
+            f"{', '.join(elsewhere)} (fly it here as it is with --policy "
+            f"{name_or_path}@{elsewhere[0]})"
         )
     if name_or_path.endswith(".zip") or Path(name_or_path).exists():
         return "model", name_or_path

@@ -138,28 +138,36 @@ def score_model(
     scales: Iterable[float] = SCALES,
     episodes: int = REPORT_EPISODES,
     env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str | None = None,
 ) -> dict[str, dict[str, float]]:
     """The harness's VALIDATION-set summary of a saved model at each dispersion scale.
 
     ``evaluate(agents.load(path), make_scenarios(episodes, split="validation",
-    dispersion_scale=s), fuel_bound=fuel_bound(EnvParams(), scenarios)[0], same_speed_bound=True)``
-    with the study's stage; ``env_kwargs`` (episode rules, reward weights) as the training's own
-    validation evaluation carries them (:data:`agents.train.EVAL_CARRIED_SETTINGS`).
+    dispersion_scale=s), params=P, fuel_bound=fuel_bound(P, scenarios)[0],
+    same_speed_bound=True)`` with ``P`` the settings of ``env_id`` (default SoftLanding-v0);
+    ``env_kwargs`` (episode rules, reward weights) as the training's own validation evaluation
+    carries them (:data:`agents.train.EVAL_CARRIED_SETTINGS`).
     """
     from agents import load
     from agents.train import EVAL_CARRIED_SETTINGS
+    from softland_env import ENV_ID, env_params
     from softland_env.bound import fuel_bound
     from softland_env.harness import evaluate, make_scenarios
-    from softland_env.params import EnvParams
 
+    params = env_params(env_id or ENV_ID)
     carried = {k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS}
     policy = load(path)
     out = {}
     for scale in scales:
         scenarios = make_scenarios(episodes, split="validation", dispersion_scale=float(scale))
-        bound, _ = fuel_bound(EnvParams(), scenarios)
+        bound, _ = fuel_bound(params, scenarios)
         s = evaluate(
-            policy, scenarios, fuel_bound=bound, same_speed_bound=True, env_kwargs=carried
+            policy,
+            scenarios,
+            params=params,
+            fuel_bound=bound,
+            same_speed_bound=True,
+            env_kwargs=carried,
         ).summary
         out[_scale_key(scale)] = {k: float(s[k]) for k in SCORE_KEYS}
     return out
@@ -266,20 +274,22 @@ def _train_and_score(
 ) -> dict[str, Any]:
     """One seed: train, then score its best model on the validation set."""
     from agents.config import load_hyperparams, split_hyperparams
-    from agents.train import train
+    from agents.train import time_to_solve, train
 
     t0 = time.perf_counter()
     final = train(args, extra_callbacks)
     train_wall = time.perf_counter() - t0
     best = Path(args.run_dir) / "best_model.zip"
     model = best if best.is_file() else final
-    env_kwargs = split_hyperparams(args.algo, load_hyperparams(args.algo, args.config))[
+    env_kwargs = split_hyperparams(args.algo, load_hyperparams(args.algo, args.config, args.env))[
         "env_kwargs"
     ]
     t1 = time.perf_counter()
-    scores = score_model(model, scales, episodes, env_kwargs)
+    scores = score_model(model, scales, episodes, env_kwargs, args.env)
     run = json.loads((Path(args.run_dir) / "run.json").read_text())
+    solved = time_to_solve(args.run_dir)
     return {
+        "time_to_solve": solved,
         "seed": int(args.seed),
         "model": str(model),
         "timesteps": int(run["num_timesteps"]),
@@ -321,6 +331,8 @@ def train_seeds(
         raise ValueError(f"--workers must be >= 1, got {workers}")
     scales = tuple(float(s) for s in scales)
     run_dir = Path(args.run_dir).resolve()  # Tune runs each trial in a folder of its own
+    if isinstance(args.config, (str, os.PathLike)):  # ... so a relative file name would miss
+        args = replace(args, config=str(Path(args.config).resolve()))
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if backend == "local":
@@ -390,6 +402,10 @@ def seeds_report(
     agg["p_soft_2_all_scales"] = aggregate(
         [[r["scores"][k]["p_soft_2"] for k in keys] for r in results]
     )
+    if any("time_to_solve" in r for r in results):  # never solved: +inf
+        agg["time_to_solve_s"] = aggregate(
+            [(r.get("time_to_solve") or {}).get("wall_s", math.inf) for r in results]
+        )
     return {
         "seeds": [int(r["seed"]) for r in results],
         "timesteps": [int(r["timesteps"]) for r in results],
@@ -444,6 +460,8 @@ def format_seeds_report(report: Mapping[str, Any]) -> str:
     for key, a in report["aggregate"].items():
         if key == "p_soft_2_all_scales":
             label, pct = "P(Vk <= 2 m/s), x1-x3 together", True
+        elif key == "time_to_solve_s":
+            label, pct = "time to P(Vk <= 2) >= 99 % at x1 [s] (wall, this machine)", False
         else:
             metric, scale = key.rsplit("_", 1)
             label, pct = names[metric]

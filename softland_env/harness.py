@@ -216,11 +216,18 @@ def summarize(
     if same_speed_bound is not None:
         same = np.asarray(same_speed_bound, dtype=np.float64)
         out["fuel_same_speed_mean"] = float(same.mean())
-        # a touchdown fast enough to need no burn has a bound of 0: met exactly by burning none
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(same > 0.0, fuel / same, np.where(fuel > 0.0, np.inf, 1.0))
-        out["fuel_same_speed_ratio"] = float(np.mean(ratio))
+        out["fuel_same_speed_ratio"] = float(np.mean(same_speed_ratios(fuel, same)))
     return out
+
+
+def same_speed_ratios(fuel_used: np.ndarray, same_speed_bound: np.ndarray) -> np.ndarray:
+    """Per episode: fuel [kg] over the bound of a touchdown at the episode's own landing speed
+    [kg] (the summary's ``fuel_same_speed_ratio`` is their mean)."""
+    fuel = np.asarray(fuel_used, dtype=np.float64)
+    same = np.asarray(same_speed_bound, dtype=np.float64)
+    # a touchdown fast enough to need no burn has a bound of 0: met exactly by burning none
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(same > 0.0, fuel / same, np.where(fuel > 0.0, np.inf, 1.0))
 
 
 # -- policies ------------------------------------------------------------------------------------

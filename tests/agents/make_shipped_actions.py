@@ -1,7 +1,8 @@
 """Write the reference actions of the shipped agents (tests/agents/shipped_actions_head.npz).
 
 Run once with the code of git HEAD 192f7cb, before the training/inference split, so that
-test_agents_policy.py checks the refactored loader gives the same actions::
+test_agents_policy.py checks the refactored loader gives the same actions (the keys "ppo" and
+"sac" were renamed "ppo-scratch" and "sac-scratch" with their agents in 0.3.0)::
 
     git worktree add /tmp/agents_head 192f7cb
     cd /tmp/agents_head

@@ -59,6 +59,7 @@ def test_a_python_expression_string_is_rejected_not_evaluated(
 def test_schedules_are_parsed_not_evaluated() -> None:
     lin = C.parse_schedule("learning_rate", "lin_3e-4")
     assert lin(1.0) == 3e-4 and lin(0.5) == 0.5 * 3e-4
+    assert lin(-0.02) == 0.0  # the overshooting last rollout: never a negative learning rate
     assert C.parse_schedule("clip_range", 0.2) == 0.2
     assert C.parse_schedule("learning_rate", "3e-4") == 3e-4  # YAML 1.1 reads 3e-4 as a string
     for bad in ("lin_", "exp_0.1", "lin_1e-3 + 1", "2*3", True, None, [1e-3]):
@@ -85,8 +86,12 @@ def test_validation_carries_over_only_named_env_settings() -> None:
 
 
 def test_unsupported_and_malformed_entries() -> None:
-    with pytest.raises(ValueError, match="'frame_stack' is not supported"):
-        C.split_hyperparams("ppo", {**TINY, "frame_stack": 4})
+    with pytest.raises(ValueError, match="'vec_env_wrapper' is not supported"):
+        C.split_hyperparams("ppo", {**TINY, "vec_env_wrapper": "a.B"})
+    assert C.split_hyperparams("ppo", {**TINY, "frame_stack": 4})["frame_stack"] == 4
+    assert C.split_hyperparams("ppo", TINY)["frame_stack"] == 1
+    with pytest.raises(ValueError, match="frame_stack must be an integer >= 1"):
+        C.split_hyperparams("ppo", {**TINY, "frame_stack": 0})
     with pytest.raises(ValueError, match="env_wrapper must be one dotted class name"):
         C.split_hyperparams("ppo", {**TINY, "env_wrapper": ["a.B", "c.D"]})
     with pytest.raises(ValueError, match="callback 'agents.callbacks.Nope' cannot be imported"):
@@ -112,6 +117,7 @@ def test_unsupported_and_malformed_entries() -> None:
 #: A value for every field of TrainArgs, none of them its default.
 EVERY_FIELD = {
     "algo": "sac",
+    "env": "SoftLandingHard-v0",
     "config": "my.yml",
     "total_timesteps": 5,
     "seed": 3,
@@ -221,3 +227,34 @@ def test_rl_zoo3_trains_from_the_shipped_yaml(tmp_path: Path, algo) -> None:
         policy.model.policy_kwargs["net_arch"]
         == C.load_hyperparams(algo)["policy_kwargs"]["net_arch"]
     )
+
+
+def test_warm_start_entry_is_checked() -> None:
+    spec = {"imitation": {"episodes": 10}, "freeze_actor_steps": 5, "behavior_penalty": 1.0}
+    out = C.split_hyperparams("sac", {**TINY, "warm_start": spec})["warm_start"]
+    assert out == {
+        "imitation": {"episodes": 10},
+        "freeze_actor_steps": 5,
+        "actor_log_std": None,
+        "behavior_penalty": 1.0,
+    }
+    assert C.split_hyperparams("ppo", TINY)["warm_start"] is None
+    with pytest.raises(ValueError, match="warm_start: unknown key"):
+        C.split_hyperparams("ppo", {**TINY, "warm_start": {"imitaton": {}}})
+    with pytest.raises(ValueError, match="freeze_actor_steps must be an integer >= 0"):
+        C.split_hyperparams("ppo", {**TINY, "warm_start": {"freeze_actor_steps": -1}})
+    with pytest.raises(ValueError, match="behavior_penalty must be a number >= 0"):
+        C.split_hyperparams("sac", {**TINY, "warm_start": {"behavior_penalty": "big"}})
+
+
+def test_hyperparams_are_read_per_env(tmp_path) -> None:
+    path = tmp_path / "h.yml"
+    path.write_text("SoftLandingHard-v0:\n  n_envs: 3\n")
+    assert C.load_hyperparams("ppo", path, "SoftLandingHard-v0")["n_envs"] == 3
+    with pytest.raises(ValueError, match="no entry for 'SoftLanding-v0'.*SoftLandingHard-v0"):
+        C.load_hyperparams("ppo", path)
+    for name in ("ppo-finetune", "sac-finetune"):  # the shipped recipes parse
+        hp = C.load_hyperparams("ppo", C.HYPERPARAMS_DIR / f"{name}.yml")
+        assert C.split_hyperparams(name[:3], hp)["warm_start"]["imitation"]
+    hard = C.load_hyperparams("ppo", C.HYPERPARAMS_DIR / "ppo-hard.yml", "SoftLandingHard-v0")
+    assert C.split_hyperparams("ppo", hard)["frame_stack"] > 1

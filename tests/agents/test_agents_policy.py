@@ -50,8 +50,11 @@ def test_load_does_not_import_the_training_code() -> None:
 def test_shipped_agents_give_the_actions_of_before_the_split() -> None:
     ref = np.load(REFERENCE)
     obs = ref["observations"]
+    # the agents of before the split ("ppo" and "sac" were renamed "*-scratch" in 0.3.0, their
+    # zips unchanged, and the npz keys with them)
     names = sorted(k for k in ref.files if k != "observations")
-    assert names == agents.available()
+    assert names == ["ppo-imitation", "ppo-scratch", "sac-imitation", "sac-scratch"]
+    assert set(names) <= set(agents.available())
     for name in names:
         actions, _ = agents.load(name).predict(obs, deterministic=True)
         np.testing.assert_array_equal(actions, ref[name], err_msg=name)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import agents
+from softland_env import ENV_ID, env_params
 from softland_env.bound import fuel_bound
-from softland_env.harness import evaluate, make_scenarios, wilson_interval
-from softland_env.params import EnvParams
+from softland_env.harness import evaluate, make_scenarios, same_speed_ratios, wilson_interval
 
 SUBSET = 200
 Z = 3.29  # 99.9 % two-sided: several figures x agents are checked, keep false alarms rare
@@ -32,10 +32,12 @@ def _within_mean(card_mean: float, card_std: float, x: np.ndarray, population: i
 def test_shipped_agent_reaches_its_card(name: str) -> None:
     card = agents.model_card(name)
     policy = agents.load(name)
+    params = env_params(card.get("env", ENV_ID))  # each agent on the env it was carded on
     for scale, fig in card["test_set"]["by_dispersion_scale"].items():
         scenarios = make_scenarios(1000, split="test", dispersion_scale=float(scale))[:SUBSET]
-        bound, _ = fuel_bound(EnvParams(), scenarios)
-        res = evaluate(policy, scenarios, fuel_bound=bound)
+        bound, _ = fuel_bound(params, scenarios)
+        same = "fuel_same_speed_ratio_std" in fig
+        res = evaluate(policy, scenarios, params=params, fuel_bound=bound, same_speed_bound=same)
         vk, fuel = res.records["landing_speed"], res.records["fuel_used"]
         for thr, key in ((2.0, "p_soft_2"), (6.0, "p_soft_6")):
             k = int(np.sum(vk <= thr))
@@ -47,3 +49,8 @@ def test_shipped_agent_reaches_its_card(name: str) -> None:
             scale,
             "fuel_bound_ratio",
         )
+        if same:
+            ratios = same_speed_ratios(fuel, res.records["fuel_same_speed_bound"])
+            assert _within_mean(
+                fig["fuel_same_speed_ratio"], fig["fuel_same_speed_ratio_std"], ratios
+            ), (name, scale, "fuel_same_speed_ratio")

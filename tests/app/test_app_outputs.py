@@ -308,29 +308,37 @@ def test_leaderboard_orders_entries_by_the_robust_rule():
 
 
 def test_registry_is_keyed_by_env():
-    """On Hard, --policy ppo asks for a PPO trained for Hard: a clear error listing what exists;
-    the v0 agent flies there by its qualified name, as the leaderboard lists it."""
-    hard = "SoftLandingHard-v0"
-    shipped = agents.available()
-    assert registry.agents_for("SoftLanding-v0") == shipped  # every shipped card is v0's
-    assert registry.agents_for(hard) == []
+    """--policy ppo on Hard is the PPO trained for Hard; an agent that exists only for v0 is a
+    clear error listing what exists on Hard; agents of the other env fly by qualified name."""
+    v0, hard = "SoftLanding-v0", "SoftLandingHard-v0"
+    assert "ppo" in registry.agents_for(hard) and "ppo" in registry.agents_for(v0)
+    assert "sac" in registry.agents_for(v0) and "sac" not in registry.agents_for(hard)
+    assert registry.make_policy("ppo", env_id=hard) is not None
     with pytest.raises(
-        ValueError, match=r"no shipped agent 'ppo' for SoftLandingHard-v0.*none.*ppo@SoftLanding-v0"
+        ValueError,
+        match=r"no shipped agent 'sac' for SoftLandingHard-v0: the agents trained for it are "
+        r"\[.*'ppo'.*\].*sac@SoftLanding-v0",
     ):
-        registry.make_policy("ppo", env_id=hard)
-    assert registry.make_policy("ppo@SoftLanding-v0", env_id=hard) is not None
+        registry.make_policy("sac", env_id=hard)
+    assert registry.make_policy("sac@SoftLanding-v0", env_id=hard) is not None
     names = [s.name for s in registry.entries(env_id=hard)]
-    assert "ppo@SoftLanding-v0" in names and "ppo" not in names
-    assert "ppo@SoftLanding-v0" in registry.policy_names(hard)
+    assert {"ppo", "ppo@SoftLanding-v0", "sac@SoftLanding-v0"} <= set(names)
+    assert "sac" not in names
+    assert "ppo@SoftLandingHard-v0" in [s.name for s in registry.entries(env_id=v0)]
+    assert "sac@SoftLanding-v0" in registry.policy_names(hard)
     with pytest.raises(ValueError, match="unknown policy 'nope' for SoftLandingHard-v0"):
         registry.make_policy("nope", env_id=hard)
 
 
 def test_resolve_policy_names_without_building():
-    """The one name check (make_policy and the campaign's early check both use it), per env."""
+    """The one name check (make_policy and the campaign's early check both use it), per env:
+    the same name is a different file in each env."""
     hard = "SoftLandingHard-v0"
+    assert registry.resolve_policy("ppo", hard) == ("agent", "ppo-hard")
+    assert registry.resolve_policy("ppo", "SoftLanding-v0") == ("agent", "ppo")
     assert registry.resolve_policy("ppo@SoftLanding-v0", hard) == ("agent", "ppo")
+    assert registry.resolve_policy("ppo@SoftLandingHard-v0") == ("agent", "ppo-hard")
     kind, spec = registry.resolve_policy("filtered-guidance", hard)
     assert kind == "baseline" and spec.name == "filtered-guidance"
-    with pytest.raises(ValueError, match="no shipped agent 'ppo' for SoftLandingHard-v0"):
-        registry.resolve_policy("ppo", hard)
+    with pytest.raises(ValueError, match="no shipped agent 'sac' for SoftLandingHard-v0"):
+        registry.resolve_policy("sac", hard)

@@ -1,0 +1,33 @@
+# SAC fine-tuned by RL from an imitation start (agents.train's warm_start; not an rl-zoo3 file:
+# rl-zoo3 has no warm start). The actor first imitates baselines.guidance (DAgger, agents.bc,
+# under the run's LitThrottle transform); its log std is then set small (the imitation fits the
+# mean only), the critics learn alone for freeze_actor_steps, then SAC improves both.
+SoftLanding-v0:
+  n_envs: 8
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  learning_rate: lin_1e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 0
+  gamma: 0.995
+  tau: 0.01
+  train_freq: 8
+  gradient_steps: 2
+  ent_coef: 0.001
+  normalize: false
+  policy_kwargs:
+    net_arch: [64, 64]
+  env_wrapper: agents.wrappers.LitThrottle
+  env_kwargs:
+    dispersion_scale: 3.0
+    fuel_penalty: 0.01
+  warm_start:
+    imitation:
+      episodes: 300
+      dagger_rounds: 5
+      epochs: 6
+      dispersion_scale: 3.0
+    freeze_actor_steps: 50000
+    actor_log_std: -3.0
+    behavior_penalty: 1.0
