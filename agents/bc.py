@@ -53,9 +53,10 @@ BC_SEED = 777
 #: (agents.train's ``warm_start``) uses the transform of the RL run's wrapper instead.
 ACTION_TRANSFORM = "stay_lit"
 TRANSFORM_CHOICES = ("stay_lit", "lit_throttle", "started_throttle")
-#: Where the fit's squared error is taken: on the action, or (SAC) on the actor's mean before
-#: its tanh squashing, against atanh of the label clipped to +-PRE_SQUASH_LIMIT.
-FIT_SPACES = ("action", "pre_squash")
+#: Where the fit's squared error is taken: on the deterministic action (PPO: the Gaussian mean
+#: clipped to [-1, 1]; SAC: its tanh), or on the raw output (PPO: the mean unclipped; SAC: the
+#: mean before the tanh, against atanh of the label clipped to +-PRE_SQUASH_LIMIT).
+FIT_SPACES = ("action", "raw")
 PRE_SQUASH_LIMIT = 0.995
 
 
@@ -79,7 +80,7 @@ class ImitateArgs:
     eval_episodes: int = arg(200, "validation scenarios scoring each round, per scale (x1, x3)")
     fit_space: str = arg(
         "action",
-        "where the fit's error is taken: on the action, or pre_squash (SAC: before the tanh)",
+        "where the fit's error is taken: the action, or raw (before PPO's clip, SAC's tanh)",
         choices=FIT_SPACES,
     )
     action_transform: str = arg(
@@ -221,10 +222,16 @@ def deterministic_action(model: Any, obs: torch.Tensor) -> torch.Tensor:
     return torch.clamp(mean, -1.0, 1.0)  # clip as the env does: below -1 is as good as -1
 
 
-def pre_squash_mean(model: Any, obs: torch.Tensor) -> torch.Tensor:
-    """A SAC actor's Gaussian mean before the tanh (its deterministic action is its tanh)."""
-    mean, _, _ = model.policy.actor.get_action_dist_params(obs)
-    return mean
+def raw_action(model: Any, obs: torch.Tensor) -> torch.Tensor:
+    """The policy's output before its clip or squash: PPO's Gaussian mean, SAC's mean before the
+    tanh (its deterministic action is the tanh of it)."""
+    actor = getattr(model.policy, "actor", None)
+    if actor is not None and hasattr(actor, "get_action_dist_params"):
+        mean, _, _ = actor.get_action_dist_params(obs)
+        return mean
+    if actor is not None:
+        raise ValueError("fit_space 'raw' needs a Gaussian policy (PPO or SAC)")
+    return model.policy.get_distribution(obs).distribution.mean
 
 
 def fit(
@@ -239,15 +246,15 @@ def fit(
 ) -> float:
     """Fit the deterministic action to ``act`` by mean squared error; returns the last loss.
 
-    ``fit_space="pre_squash"`` (SAC): the error is taken on the actor's mean before the tanh,
-    against ``atanh`` of the labels. Why: through the tanh, labels at the ends of the range (the
-    engine off before ignition, full throttle) saturate and their gradient vanishes, and the
-    fitted throttle was less precise than PPO's linear (clipped) output in our probes."""
+    ``fit_space="raw"``: the error is taken on the output before the clip (PPO) or the tanh (SAC,
+    against ``atanh`` of the labels). Why: through the clip, an output below -1 has no gradient,
+    and most labels are -1 (engine off before ignition): a network whose first fit overshot below
+    -1 everywhere could never learn to ignite (one PPO seed of five never lit in our runs).
+    Through the tanh, the ends of the range saturate the same way."""
     if fit_space not in FIT_SPACES:
         raise ValueError(f"fit_space must be one of {FIT_SPACES}, got {fit_space!r}")
-    pre_squash = fit_space == "pre_squash"
-    if pre_squash and not hasattr(getattr(model.policy, "actor", None), "get_action_dist_params"):
-        raise ValueError("fit_space 'pre_squash' needs a squashed-Gaussian actor (SAC)")
+    raw = fit_space == "raw"
+    squashed = hasattr(getattr(model.policy, "actor", None), "get_action_dist_params")
     params = (
         list(model.policy.actor.parameters())
         if hasattr(model.policy, "actor")
@@ -256,9 +263,9 @@ def fit(
     opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(act, dtype=torch.float32).reshape(-1, 1)
-    if pre_squash:
+    if raw and squashed:
         y = torch.atanh(torch.clamp(y, -PRE_SQUASH_LIMIT, PRE_SQUASH_LIMIT))
-    output = pre_squash_mean if pre_squash else deterministic_action
+    output = raw_action if raw else deterministic_action
     # the last tens of metres decide the landing speed: weight them up (obs 0 is h / 2000 m)
     # (the newest frame's altitude where frames are stacked: oldest first, N_OBS each)
     w = 1.0 + 9.0 * torch.exp(-x[:, -N_OBS : 1 - N_OBS] / (50.0 / 2000.0))

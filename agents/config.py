@@ -176,6 +176,7 @@ WARM_START_KEYS = {
     "freeze_actor_steps": "env steps of critic-only training before the actor learns",
     "actor_log_std": "SAC/TD3: the actor log std after imitation (PPO: log_std_init)",
     "behavior_penalty": "SAC: weight of the squared distance to the imitation's action",
+    "actor_lr_scale": "SAC: the actor's learning rate as a fraction of the critics'",
 }
 
 
@@ -193,7 +194,11 @@ def check_warm_start(spec: Any) -> dict[str, Any] | None:
         "freeze_actor_steps": spec.get("freeze_actor_steps", 0),
         "actor_log_std": spec.get("actor_log_std"),
         "behavior_penalty": spec.get("behavior_penalty", 0.0),
+        "actor_lr_scale": spec.get("actor_lr_scale", 1.0),
     }
+    scale = out["actor_lr_scale"]
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 < scale <= 1:
+        raise ValueError(f"warm_start actor_lr_scale must be a number in (0, 1], got {scale!r}")
     penalty = out["behavior_penalty"]
     if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or not penalty >= 0:
         raise ValueError(f"warm_start behavior_penalty must be a number >= 0, got {penalty!r}")

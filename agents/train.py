@@ -490,7 +490,30 @@ def warm_start(
             layer.bias.fill_(float(log_std))
     if warm.get("behavior_penalty", 0.0) > 0:
         regularize_towards_start(model, float(warm["behavior_penalty"]))
+    if warm.get("actor_lr_scale", 1.0) != 1.0:
+        slow_actor(model, float(warm["actor_lr_scale"]))
     return time.perf_counter() - t0
+
+
+def slow_actor(model: Any, scale: float) -> None:
+    """SAC/TD3: the actor learns at ``scale`` times the critics' learning rate (SB3 gives all
+    optimizers one schedule, set at each ``train()`` call; this scales the actor's after it).
+    Why: a critic that lags behind the actor is what an actor exploits. Training-time only."""
+    actor_optimizer = model.policy.actor.optimizer
+    plain = model._update_learning_rate
+
+    def update_learning_rate(optimizers):
+        plain(optimizers)
+        for group in actor_optimizer.param_groups:
+            group["lr"] *= scale
+
+    model._update_learning_rate = update_learning_rate
+    excluded = model._excluded_save_params
+
+    def excluded_save_params():  # the patches are not model data: SB3's save leaves them out
+        return [*excluded(), "_update_learning_rate", "_excluded_save_params"]
+
+    model._excluded_save_params = excluded_save_params
 
 
 def regularize_towards_start(model: Any, weight: float) -> None:

@@ -31,4 +31,5 @@ SoftLanding-v0:
       dagger_rounds: 5
       epochs: 6
       dispersion_scale: 3.0
+      fit_space: raw
     freeze_actor_steps: 100000

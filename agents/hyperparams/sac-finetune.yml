@@ -1,19 +1,23 @@
 # SAC fine-tuned by RL from an imitation start (agents.train's warm_start; not an rl-zoo3 file:
 # rl-zoo3 has no warm start). The actor first imitates baselines.guidance (DAgger, agents.bc,
-# under the run's LitThrottle transform); its log std is then set small (the imitation fits the
-# mean only), the critics learn alone for freeze_actor_steps, then SAC improves both.
+# under the run's LitThrottle transform); its log std is then reset (the imitation fits the mean
+# only), the critics learn alone for freeze_actor_steps (n-step returns: the landing bonus comes
+# ~140 cycles after the throttle that earned it), then SAC improves the actor, held near the
+# imitation's mean action (behavior_penalty) and at a tenth of the critics' learning rate
+# (actor_lr_scale). Without those two, every probe collapsed within 150k steps of the release.
 SoftLanding-v0:
   n_envs: 8
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 6e5
   policy: 'MlpPolicy'
   learning_rate: lin_1e-4
   buffer_size: 300000
   batch_size: 256
   learning_starts: 0
-  gamma: 0.995
+  gamma: 0.999
   tau: 0.01
   train_freq: 8
-  gradient_steps: 2
+  gradient_steps: 8
+  n_steps: 16
   ent_coef: 0.001
   normalize: false
   policy_kwargs:
@@ -25,9 +29,10 @@ SoftLanding-v0:
   warm_start:
     imitation:
       episodes: 300
-      dagger_rounds: 5
+      dagger_rounds: 8
       epochs: 6
       dispersion_scale: 3.0
-    freeze_actor_steps: 50000
-    actor_log_std: -3.0
-    behavior_penalty: 1.0
+    freeze_actor_steps: 150000
+    actor_log_std: -1.5
+    behavior_penalty: 30.0
+    actor_lr_scale: 0.1

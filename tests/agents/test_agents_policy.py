@@ -63,7 +63,7 @@ def test_shipped_agents_give_the_actions_of_before_the_split() -> None:
 def test_shipped_cards_zips_and_loader_agree_on_the_transform() -> None:
     for name in agents.available():
         card = agents.model_card(name)
-        wrapper = card["hyperparameters"][ENV_ID]["env_wrapper"]
+        wrapper = card["hyperparameters"][card.get("env", ENV_ID)]["env_wrapper"]
         recorded = saved_action_transform(agents.PRETRAINED_DIR / f"{name}.zip")
         policy = agents.load(name)
         assert ACTION_TRANSFORMS[wrapper] == recorded == policy.action_transform, name
@@ -101,7 +101,15 @@ def test_inference_policy_applies_the_transform_explicitly() -> None:
 
 
 def test_available_lists_shipped_agents() -> None:
-    assert set(agents.available()) == {"ppo", "sac", "ppo-imitation", "sac-imitation"}
+    assert set(agents.available()) == {
+        "ppo",
+        "ppo-hard",
+        "ppo-imitation",
+        "ppo-scratch",
+        "sac",
+        "sac-imitation",
+        "sac-scratch",
+    }
 
 
 # -- load() errors -------------------------------------------------------------------------------

@@ -226,3 +226,21 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
     assert policy.action_transform == "started_throttle"
     res = evaluate(policy, make_scenarios(5, split="validation"), params=agents_hard_params())
     assert res.summary["landed"] == 5
+
+
+def test_slow_actor_scales_only_the_actor_and_saves(tmp_path: Path) -> None:
+    from stable_baselines3 import SAC
+
+    from agents.train import slow_actor
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    from stable_baselines3.common.logger import configure
+
+    model = SAC("MlpPolicy", SoftLandingVecEnv(1, seed=0), learning_rate=1e-3, seed=0)
+    model.set_logger(configure(None, []))
+    slow_actor(model, 0.1)
+    model._update_learning_rate([model.actor.optimizer, model.critic.optimizer])
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    model.save(tmp_path / "m.zip")  # the patch is not pickled with the model
+    assert SAC.load(tmp_path / "m.zip").learning_rate == 1e-3
