@@ -289,8 +289,13 @@ def markdown(card: Mapping[str, Any]) -> str:
             f"Each seed's `best_model.zip` on {ev['episodes_per_scale']} VALIDATION scenarios "
             f"per scale. Shipped: seed {sd['shipped_seed']}, {sd['why']}. {sd['method']}. "
             f"Backend {sd['backend']}"
-            + (f", {sd['workers']} workers" if sd.get("workers") else ", one seed after another")
-            + f", {_num(sd['wall_time_s'], '.0f')} s for all seeds.",
+            + (f", {sd['workers']} workers" if sd.get("workers") else "")
+            + f", {_num(sd['wall_time_s'], '.0f')} s of training for all seeds"
+            + (
+                " (summed over the seeds)."
+                if sd["backend"] == "scored from disk"
+                else " (wall time of the command)."
+            ),
             "",
             "| metric | IQM | 95 % CI | per seed |",
             "|---|---|---|---|",

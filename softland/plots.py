@@ -162,8 +162,21 @@ def plot_frontier(
             fontsize=7,
             color="dimgray",
         )
-    for i, (name, x, y) in enumerate(points):
+    # policies far below the curve (e.g. the v0 agents flown on Hard, which never land) would
+    # squash it into a corner: they are listed in the tables, not drawn
+    floor = min(ys) - 0.25
+    shown = [p for p in points if p[2] >= floor]
+    for i, (name, x, y) in enumerate(shown):
         ax.scatter([x], [y], s=55, color=f"C{i % 10}", marker="D", label=name, zorder=3)
+    if len(shown) < len(points):
+        ax.text(
+            0.01,
+            0.01,
+            f"{len(points) - len(shown)} policies below P = {max(floor, 0):.2f} not drawn",
+            transform=ax.transAxes,
+            fontsize=7,
+            color="dimgray",
+        )
     ax.set_xlabel("fuel / same-speed bound, x1 (lower is better)")
     ax.set_ylabel("P(Vk <= 2 m/s), x3 (higher is better)")
     ax.set_title(title)

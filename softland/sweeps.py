@@ -273,23 +273,35 @@ def _train_and_score(
     args: Any, scales: Sequence[float], episodes: int, extra_callbacks: Sequence[Any] = ()
 ) -> dict[str, Any]:
     """One seed: train, then score its best model on the validation set."""
-    from agents.config import load_hyperparams, split_hyperparams
-    from agents.train import time_to_solve, train
+    from agents.train import train
 
     t0 = time.perf_counter()
-    final = train(args, extra_callbacks)
-    train_wall = time.perf_counter() - t0
-    best = Path(args.run_dir) / "best_model.zip"
-    model = best if best.is_file() else final
-    env_kwargs = split_hyperparams(args.algo, load_hyperparams(args.algo, args.config, args.env))[
-        "env_kwargs"
-    ]
+    train(args, extra_callbacks)
+    return _score_seed(args, scales, episodes, time.perf_counter() - t0)
+
+
+def _score_seed(
+    args: Any, scales: Sequence[float], episodes: int, train_wall: float | None = None
+) -> dict[str, Any]:
+    """A trained seed's entry of the report: its best model (final without periodic
+    evaluation) scored on the validation set, its steps, wall time and time to solve."""
+    from agents.config import load_hyperparams, split_hyperparams
+    from agents.train import time_to_solve
+
+    run_dir = Path(args.run_dir)
+    best = run_dir / "best_model.zip"
+    model = best if best.is_file() else run_dir / "final_model.zip"
+    if not model.is_file():
+        raise ValueError(f"no trained model under {run_dir}")
+    hp = load_hyperparams(args.algo, args.config, args.env)
+    env_kwargs = split_hyperparams(args.algo, hp)["env_kwargs"]
     t1 = time.perf_counter()
     scores = score_model(model, scales, episodes, env_kwargs, args.env)
-    run = json.loads((Path(args.run_dir) / "run.json").read_text())
-    solved = time_to_solve(args.run_dir)
+    run = json.loads((run_dir / "run.json").read_text())
+    if train_wall is None:  # scored from disk: the run's own record
+        train_wall = float(run["wall_time_s"]) + float(run.get("imitation_wall_time_s", 0.0))
     return {
-        "time_to_solve": solved,
+        "time_to_solve": time_to_solve(run_dir),
         "seed": int(args.seed),
         "model": str(model),
         "timesteps": int(run["num_timesteps"]),
@@ -318,12 +330,15 @@ def train_seeds(
     scales: Sequence[float] = SCALES,
     episodes: int = REPORT_EPISODES,
     command: str | None = None,
+    report_only: bool = False,
 ) -> dict[str, Any]:
     """Train ``args`` (an :class:`agents.train.TrainArgs`) once per seed and write the report over
     seeds (``<run>/seeds_report.json``, ``.md``; ``<run>`` is ``args.run_dir``, seed ``s`` in
     ``<run>/seed_<s>``). ``backend="ray"``: the seeds as Ray Tune trials, 1 CPU each, at most
     ``workers`` at once (default: all CPUs of the cluster; with no ``address`` a local Ray with
-    ``workers`` CPUs); ``"local"``: one after another in this process. Returns the report."""
+    ``workers`` CPUs); ``"local"``: one after another in this process. ``report_only``: train
+    nothing, score the seeds already trained under ``<run>`` (e.g. seeds split over several
+    commands or machines) and write their report. Returns the report."""
     seeds = parse_seeds(seeds)
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
@@ -335,7 +350,11 @@ def train_seeds(
         args = replace(args, config=str(Path(args.config).resolve()))
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    if backend == "local":
+    if report_only:
+        results = [
+            _score_seed(_seed_args(args, s, run_dir, False), scales, episodes) for s in seeds
+        ]
+    elif backend == "local":
         results = [
             _train_and_score(_seed_args(args, s, run_dir, args.progress), scales, episodes)
             for s in seeds
@@ -371,10 +390,12 @@ def train_seeds(
     report.update(
         {
             "algo": args.algo,
-            "backend": backend,
-            "workers": workers,
+            "backend": "scored from disk" if report_only else backend,
+            "workers": None if report_only else workers,
             "address": address,
-            "wall_time_s": wall,
+            # scored from disk: the seeds' own training wall times, summed (this command only
+            # scored them)
+            "wall_time_s": sum(r["train_wall_s"] for r in results) if report_only else wall,
             "command": command,
             "train_args": {
                 k: (v if isinstance(v, (int, float, bool, str, type(None))) else str(v))
@@ -779,6 +800,11 @@ def seeds_parser():
         help="ray: the seeds as Ray Tune trials; local: one after another",
     )
     g.add_argument(
+        "--report-only",
+        action="store_true",
+        help="train nothing: score the seeds already under OUTPUT_DIR/seed_<s>, write the report",
+    )
+    g.add_argument(
         "--report-episodes",
         type=int,
         default=REPORT_EPISODES,
@@ -800,7 +826,7 @@ def train_main(argv: Sequence[str]) -> int:
         extra.print_help()
         return 0
     ours, rest = extra.parse_known_args(argv)
-    multi = ours.seeds is not None or ours.backend == "ray"
+    multi = ours.seeds is not None or ours.backend == "ray" or ours.report_only
     if not multi:
         if ours.workers is not None or ours.address is not None:
             print(
@@ -820,6 +846,7 @@ def train_main(argv: Sequence[str]) -> int:
             address=ours.address,
             episodes=ours.report_episodes,
             command=shlex.join(["softland", "train", *argv]),
+            report_only=ours.report_only,
         )
     except (ValueError, ImportError) as exc:
         print(f"softland train: error: {exc}", file=sys.stderr)

@@ -237,6 +237,7 @@ def test_warm_start_entry_is_checked() -> None:
         "freeze_actor_steps": 5,
         "actor_log_std": None,
         "behavior_penalty": 1.0,
+        "actor_lr_scale": 1.0,
     }
     assert C.split_hyperparams("ppo", TINY)["warm_start"] is None
     with pytest.raises(ValueError, match="warm_start: unknown key"):

@@ -54,11 +54,17 @@ def _read_jsonl(path: Path) -> list[dict]:
 
 
 def _assert_best_is_first_minimum_of_rank_key(out: Path) -> None:
-    evals = _read_jsonl(out / "evaluations.jsonl")
+    """best.json is the first selectable evaluation with the lowest rank over its scales."""
+    evals = [e for e in _read_jsonl(out / "evaluations.jsonl") if e.get("selectable", True)]
     best = json.loads((out / "best.json").read_text())
-    first_min = min(evals, key=scoring.rank_key)  # min() keeps the first of equal keys
-    assert {k: best[k] for k in first_min} == pytest.approx(first_min, nan_ok=True)
-    assert best["rank"] == pytest.approx(list(scoring.rank_key(best)), nan_ok=True)
+    first_min = min(evals, key=T.record_rank)  # min() keeps the first of equal keys
+    for key in ("timesteps", "round"):
+        assert best.get(key) == first_min.get(key)
+    assert set(best["by_scale"]) == {"1", "3"}  # x1 and x3 (agents.train.EVAL_SCALES)
+    for scale, figures in first_min["by_scale"].items():
+        assert best["by_scale"][scale] == pytest.approx(figures, nan_ok=True)
+    by_scale = {float(k): v for k, v in best["by_scale"].items()}
+    assert best["rank"] == pytest.approx(list(scoring.rank_key(by_scale)), nan_ok=True)
 
 
 def test_model_selection_uses_the_env_layers_rank_key() -> None:

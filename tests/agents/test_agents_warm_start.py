@@ -196,7 +196,7 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
         "env_wrapper": "agents.wrappers.StartedThrottle",
         "warm_start": {
             "imitation": {"episodes": 20, "dagger_rounds": 1, "epochs": 1, "eval_episodes": 20},
-            "freeze_actor_steps": 256,
+            "freeze_actor_steps": 128,
         },
     }
     out = tmp_path / "run"
@@ -205,7 +205,7 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
             algo="ppo",
             env=HARD_ENV_ID,
             config=config,
-            total_timesteps=256,
+            total_timesteps=384,
             eval_freq=128,
             eval_episodes=20,
             checkpoint_freq=0,
@@ -221,6 +221,10 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
     records = [json.loads(x) for x in (out / "evaluations.jsonl").read_text().splitlines()]
     assert records and set(records[0]["by_scale"]) == {"1", "3"}
     assert records[0]["wall_s"] >= run["imitation_wall_time_s"]
+    # the frozen actor's evaluations (the imitation itself) are never the shipped model
+    assert [r["selectable"] for r in records] == [r["timesteps"] > 128 for r in records]
+    assert not records[0]["selectable"] and any(r["selectable"] for r in records)
+    assert json.loads((out / "best.json").read_text())["timesteps"] > 128
     policy = agents.load(out / "best_model.zip")
     assert policy.frame_stack == 2 and frame_stack_of(policy.model) == 2
     assert policy.action_transform == "started_throttle"
@@ -230,11 +234,10 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
 
 def test_slow_actor_scales_only_the_actor_and_saves(tmp_path: Path) -> None:
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import configure
 
     from agents.train import slow_actor
     from softland_env.sb3_vec import SoftLandingVecEnv
-
-    from stable_baselines3.common.logger import configure
 
     model = SAC("MlpPolicy", SoftLandingVecEnv(1, seed=0), learning_rate=1e-3, seed=0)
     model.set_logger(configure(None, []))

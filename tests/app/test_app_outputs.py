@@ -13,6 +13,7 @@ import pytest
 import agents
 from softland import leaderboard, registry
 from softland.cli import build_parser, canonical_command, main
+from softland_env import ENV_ID
 from softland_env.io import atomic_write, default_file_mode, save_figure, write_json, write_text
 from softland_env.params import EnvParams
 
@@ -192,7 +193,14 @@ def test_leaderboard_entries_come_from_the_registry():
     assert names[:n] == [s.name for s in registry.BASELINES]
     assert names[:4] == ["open-loop", "lqr", "lqr (no mass scatter)", "guidance"]
     assert "filtered-guidance" in names[:n]
-    assert names[n:] == agents.available()  # the shipped agents: asked of the agents package
+    # the shipped agents, asked of the agents package: by name in their own env, else name@env
+    expected = [
+        registry.agent_name(stem)
+        if registry.agent_env(stem) == "SoftLanding-v0"
+        else f"{registry.agent_name(stem)}@{registry.agent_env(stem)}"
+        for stem in agents.available()
+    ]
+    assert names[n:] == expected and "ppo@SoftLandingHard-v0" in expected
     entries = leaderboard.default_entries(include_agents=False)
     assert [e.name for e in entries] == names[:n]
     assert [(e.kind, e.note, e.scenario_transform) for e in entries] == [
@@ -205,12 +213,19 @@ def test_leaderboard_entries_come_from_the_registry():
 
 
 def test_registry_names_and_unknown_policy():
+    own = [registry.agent_name(s) for s in agents.available() if registry.agent_env(s) == ENV_ID]
+    others = [
+        f"{registry.agent_name(s)}@{registry.agent_env(s)}"
+        for s in agents.available()
+        if registry.agent_env(s) != ENV_ID
+    ]
     assert registry.policy_names() == (
         "open-loop",
         "lqr",
         "guidance",
         "filtered-guidance",
-        *agents.available(),
+        *sorted(own),
+        *sorted(others),
     )
     with pytest.raises(ValueError, match="unknown policy 'lqr \\(no mass scatter\\)'"):
         registry.make_policy("lqr (no mass scatter)")  # a leaderboard row, not a policy by itself

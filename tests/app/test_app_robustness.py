@@ -30,6 +30,7 @@ LEADERBOARD_FILES = (
     "leaderboard_hard_cdf.png",
     "fuel_vs_soft_hard.png",
     "frontier.png",
+    "frontier_hard.png",
 )
 
 

@@ -8,6 +8,7 @@ thousand steps each; together about 45 s on the 2-core machine.
 import importlib.util
 import json
 import shlex
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +140,18 @@ def test_two_seed_tune_run_writes_report(ray_local, tiny_recipe, tmp_path, capsy
     assert main(argv) == 0
     again = json.loads((local / "seeds_report.json").read_text())
     assert again["per_seed"][0]["scores"] == report["per_seed"][1]["scores"]
+    # seeds trained by separate commands into one folder: --report-only scores them from disk
+    shutil.rmtree(out / "seed_1")
+    shutil.copytree(local / "seed_1", out / "seed_1")
+    (out / "seeds_report.json").unlink()
+    argv = ["train", *common, "--seeds", "0-1", "--report-only", "--output-dir", str(out)]
+    assert main(argv) == 0
+    merged = json.loads((out / "seeds_report.json").read_text())
+    assert merged["backend"] == "scored from disk" and merged["seeds"] == [0, 1]
+    assert [r["scores"] for r in merged["per_seed"]] == [r["scores"] for r in report["per_seed"]]
+    assert "time_to_solve_s" in merged["aggregate"]
+    argv = ["train", *common, "--seeds", "0-2", "--report-only", "--output-dir", str(out)]
+    assert main(argv) == 2  # seed 2 was never trained: a clear error, no report
 
 
 @pytest.mark.slow
