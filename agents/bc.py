@@ -198,11 +198,15 @@ def collect(
     from softland_env import env_params
     from softland_env.harness import evaluate, make_scenarios
 
+    params = env_params(env_id)
     rec = _DaggerRecorder(student, transform, teacher_for(env_id), frame_stack)
+    scenarios = make_scenarios(
+        n, seed=seed, dispersion_scale=dispersion_scale, dispersion=dict(params.dispersion)
+    )
     evaluate(
         rec,
-        make_scenarios(n, seed=seed, dispersion_scale=dispersion_scale),
-        params=env_params(env_id),
+        scenarios,
+        params=params,
         noise_seed=seed,
     )
     return np.concatenate(rec.obs), np.concatenate(rec.act)

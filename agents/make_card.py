@@ -83,7 +83,9 @@ def test_figures(
     params = env_params(env_id)
     out = {}
     for scale in DISPERSION_SCALES:
-        scenarios = make_scenarios(n, split="test", dispersion_scale=scale)
+        scenarios = make_scenarios(
+            n, split="test", dispersion_scale=scale, dispersion=dict(params.dispersion)
+        )
         bound, _ = fuel_bound(params, scenarios)
         res = evaluate(policy, scenarios, params=params, fuel_bound=bound, same_speed_bound=True)
         fig = {k: res.summary[k] for k in CARD_KEYS}
@@ -330,7 +332,7 @@ def markdown(card: Mapping[str, Any]) -> str:
         "```",
         "",
         f"## Test set ({card['test_set']['episodes']} scenarios, "
-        '`make_scenarios(1000, split="test", dispersion_scale=s)`)',
+        '`make_scenarios(1000, split="test", dispersion_scale=s, dispersion=env dispersion)`)',
         "",
         "| dispersion scale | P(Vk <= 2 m/s) [95 % CI] | P(Vk <= 6 m/s) | mean Vk [m/s] | "
         "q99 Vk [m/s] | mean fuel [kg] | fuel / bound | fuel / same-speed bound |",

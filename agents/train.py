@@ -297,7 +297,12 @@ class ValidationSet:
             k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
         }
         self.sets = {
-            float(s): make_scenarios(n_episodes, split="validation", dispersion_scale=float(s))
+            float(s): make_scenarios(
+                n_episodes,
+                split="validation",
+                dispersion_scale=float(s),
+                dispersion=dict(self.params.dispersion),  # Hard: the delay and lag too
+            )
             for s in scales
         }
         self.bounds = {s: fuel_bound(self.params, sc)[0] for s, sc in self.sets.items()}

@@ -159,7 +159,12 @@ def score_model(
     policy = load(path)
     out = {}
     for scale in scales:
-        scenarios = make_scenarios(episodes, split="validation", dispersion_scale=float(scale))
+        scenarios = make_scenarios(
+            episodes,
+            split="validation",
+            dispersion_scale=float(scale),
+            dispersion=dict(params.dispersion),  # Hard: the delay and lag too
+        )
         bound, _ = fuel_bound(params, scenarios)
         s = evaluate(
             policy,

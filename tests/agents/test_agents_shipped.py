@@ -34,7 +34,9 @@ def test_shipped_agent_reaches_its_card(name: str) -> None:
     policy = agents.load(name)
     params = env_params(card.get("env", ENV_ID))  # each agent on the env it was carded on
     for scale, fig in card["test_set"]["by_dispersion_scale"].items():
-        scenarios = make_scenarios(1000, split="test", dispersion_scale=float(scale))[:SUBSET]
+        scenarios = make_scenarios(
+            1000, split="test", dispersion_scale=float(scale), dispersion=dict(params.dispersion)
+        )[:SUBSET]
         bound, _ = fuel_bound(params, scenarios)
         same = "fuel_same_speed_ratio_std" in fig
         res = evaluate(policy, scenarios, params=params, fuel_bound=bound, same_speed_bound=same)
