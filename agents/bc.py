@@ -35,7 +35,7 @@ from agents.dataclass_cli import arg, parse
 from agents.policy import algo_class, stack_frames
 from agents.train import (
     ALGOS,
-    ValidationSet,
+    ScenarioSets,
     eval_policy,
     evaluation_record,
     make_train_env,
@@ -312,7 +312,7 @@ def imitate(args: ImitateArgs) -> Path:
     k, env_id = settings["frame_stack"], args.env
     env = make_train_env(1, seed, settings["env_kwargs"], settings["env_wrapper"], k, env_id)
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
-    validation = ValidationSet(args.eval_episodes, env_id=env_id)
+    validation = ScenarioSets(args.eval_episodes, env_id=env_id)
     t0 = time.perf_counter()
     obs, act = collect(None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k)
     best = None

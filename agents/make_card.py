@@ -39,7 +39,7 @@ from agents.policy import (
     saved_action_transform,
     vecnormalize_path,
 )
-from softland_env import ENV_ID, HARD_ENV_ID, env_params
+from softland_env import ENV_ID, HARD_ENV_ID
 from softland_env.scoring import rank_key
 
 TEST_EPISODES = 1000
@@ -77,21 +77,16 @@ def test_figures(
     """Test-set figures at each dispersion scale: the harness summary (same-speed bound included)
     plus the std of fuel, of fuel / bound and of fuel / same-speed bound (used by the tests'
     tolerances)."""
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios, same_speed_ratios
+    from agents.train import ScenarioSets
+    from softland_env.harness import same_speed_ratios
 
-    params = env_params(env_id)
+    sets = ScenarioSets(n, DISPERSION_SCALES, env_id=env_id, split="test")
     out = {}
-    for scale in DISPERSION_SCALES:
-        scenarios = make_scenarios(
-            n, split="test", dispersion_scale=scale, dispersion=dict(params.dispersion)
-        )
-        bound, _ = fuel_bound(params, scenarios)
-        res = evaluate(policy, scenarios, params=params, fuel_bound=bound, same_speed_bound=True)
+    for scale, res in sets.results(policy).items():
         fig = {k: res.summary[k] for k in CARD_KEYS}
         fuel = res.records["fuel_used"]
         fig["fuel_std"] = float(np.std(fuel, ddof=1))
-        fig["fuel_bound_ratio_std"] = float(np.std(fuel / bound, ddof=1))
+        fig["fuel_bound_ratio_std"] = float(np.std(fuel / sets.bounds[scale], ddof=1))
         ratios = same_speed_ratios(fuel, res.records["fuel_same_speed_bound"])
         fig["fuel_same_speed_ratio_std"] = float(np.std(ratios, ddof=1))
         out[f"{scale:g}"] = fig

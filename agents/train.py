@@ -277,10 +277,13 @@ EVAL_KEYS = (
 )
 
 
-class ValidationSet:
-    """VALIDATION scenarios at each of ``scales`` with their fuel bounds, scored as the
-    leaderboard scores (same-speed fuel bound included). ``score(policy)`` returns
-    ``{scale: {key: value}}`` (keys :data:`EVAL_KEYS`); :func:`rank_key` ranks that directly."""
+class ScenarioSets:
+    """Scenarios of one split (default VALIDATION) at each of ``scales``, drawn with the env's own
+    dispersion (on Hard the ignition delay and lag too), with their fuel bounds, flown as the
+    leaderboard flies them (same-speed fuel bound included). ``results(policy)`` gives the
+    harness results per scale; ``score(policy)`` their ``{scale: {key: value}}`` summaries (keys
+    :data:`EVAL_KEYS`), which :func:`rank_key` ranks directly. ``env_kwargs``: only the episode
+    rules and reward weights are carried over (:data:`EVAL_CARRIED_SETTINGS`)."""
 
     def __init__(
         self,
@@ -288,6 +291,7 @@ class ValidationSet:
         scales: Sequence[float] = EVAL_SCALES,
         env_kwargs: Mapping[str, Any] | None = None,
         env_id: str = ENV_ID,
+        split: str = "validation",
     ) -> None:
         from softland_env.bound import fuel_bound
         from softland_env.harness import make_scenarios
@@ -299,29 +303,34 @@ class ValidationSet:
         self.sets = {
             float(s): make_scenarios(
                 n_episodes,
-                split="validation",
+                split=split,
                 dispersion_scale=float(s),
-                dispersion=dict(self.params.dispersion),  # Hard: the delay and lag too
+                dispersion=dict(self.params.dispersion),
             )
             for s in scales
         }
         self.bounds = {s: fuel_bound(self.params, sc)[0] for s, sc in self.sets.items()}
 
-    def score(self, policy: Any) -> dict[float, dict[str, float]]:
+    def results(self, policy: Any) -> dict[float, Any]:
         from softland_env.harness import evaluate
 
-        out = {}
-        for scale, scenarios in self.sets.items():
-            s = evaluate(
+        return {
+            scale: evaluate(
                 policy,
                 scenarios,
                 params=self.params,
                 fuel_bound=self.bounds[scale],
                 same_speed_bound=True,
                 env_kwargs=self.env_kwargs,
-            ).summary
-            out[scale] = {k: float(s[k]) for k in EVAL_KEYS}
-        return out
+            )
+            for scale, scenarios in self.sets.items()
+        }
+
+    def score(self, policy: Any) -> dict[float, dict[str, float]]:
+        return {
+            scale: {k: float(r.summary[k]) for k in EVAL_KEYS}
+            for scale, r in self.results(policy).items()
+        }
 
 
 def evaluation_record(scores: Mapping[float, Mapping[str, float]], **extra: Any) -> dict[str, Any]:
@@ -354,7 +363,7 @@ def harness_eval_callback(
     select_after: int = 0,
 ):
     """An SB3 callback scoring the model on ``n_episodes`` VALIDATION scenarios per scale of
-    ``scales`` every ``eval_freq`` steps (:class:`ValidationSet`).
+    ``scales`` every ``eval_freq`` steps (:class:`ScenarioSets`).
 
     Keeps ``best_model.zip``: the first evaluation with the lowest
     :func:`softland_env.scoring.rank_key` over the scales (ascending = best first), and appends
@@ -366,7 +375,7 @@ def harness_eval_callback(
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    validation = ValidationSet(n_episodes, scales, env_kwargs, env_id)
+    validation = ScenarioSets(n_episodes, scales, env_kwargs, env_id)
 
     class _HarnessEval(BaseCallback):
         def __init__(self) -> None:

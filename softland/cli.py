@@ -276,24 +276,19 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             progress=not args.no_progress,
             env_id=env_id,
         )
-    from softland.leaderboard import guidance_frontier
+    from softland.leaderboard import FRONTIER_CLASSICAL, guidance_frontier
 
-    frontiers = {}
-    if "SoftLanding-v0" in sections and not args.no_frontier:
-        frontiers["SoftLanding-v0"] = guidance_frontier(
-            sections["SoftLanding-v0"],
-            env_params("SoftLanding-v0"),
+    frontiers = {
+        env_id: guidance_frontier(
+            entries,
+            env_params(env_id),
             episodes=args.episodes,
             progress=not args.no_progress,
+            classical=FRONTIER_CLASSICAL[env_id],
         )
-    if "SoftLandingHard-v0" in sections and not args.no_frontier:
-        frontiers["SoftLandingHard-v0"] = guidance_frontier(
-            sections["SoftLandingHard-v0"],
-            env_params("SoftLandingHard-v0"),
-            episodes=args.episodes,
-            progress=not args.no_progress,
-            classical="filtered-guidance",
-        )
+        for env_id, entries in sections.items()
+        if env_id in FRONTIER_CLASSICAL and not args.no_frontier
+    }
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():
         print(f"\n{env_id}\n" + terminal_table(entries, scales))

@@ -127,6 +127,9 @@ def run_leaderboard(
     return sorted(entries, key=rank_key)
 
 
+#: Per env, the classical policy whose ignition margin traces the frontier: the plain guidance
+#: does not land on Hard, the filtered guidance does.
+FRONTIER_CLASSICAL = {"SoftLanding-v0": "guidance", "SoftLandingHard-v0": "filtered-guidance"}
 #: Ignition margins of the guidance's trade-off curve (the tuned default is 0.93).
 FRONTIER_MARGINS = (0.85, 0.88, 0.9, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0)
 

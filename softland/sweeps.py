@@ -149,33 +149,14 @@ def score_model(
     carries them (:data:`agents.train.EVAL_CARRIED_SETTINGS`).
     """
     from agents import load
-    from agents.train import EVAL_CARRIED_SETTINGS
-    from softland_env import ENV_ID, env_params
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios
+    from agents.train import ScenarioSets
+    from softland_env import ENV_ID
 
-    params = env_params(env_id or ENV_ID)
-    carried = {k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS}
-    policy = load(path)
-    out = {}
-    for scale in scales:
-        scenarios = make_scenarios(
-            episodes,
-            split="validation",
-            dispersion_scale=float(scale),
-            dispersion=dict(params.dispersion),  # Hard: the delay and lag too
-        )
-        bound, _ = fuel_bound(params, scenarios)
-        s = evaluate(
-            policy,
-            scenarios,
-            params=params,
-            fuel_bound=bound,
-            same_speed_bound=True,
-            env_kwargs=carried,
-        ).summary
-        out[_scale_key(scale)] = {k: float(s[k]) for k in SCORE_KEYS}
-    return out
+    sets = ScenarioSets(episodes, tuple(float(s) for s in scales), env_kwargs, env_id or ENV_ID)
+    return {
+        _scale_key(scale): {k: summary[k] for k in SCORE_KEYS}
+        for scale, summary in sets.score(load(path)).items()
+    }
 
 
 def objective(summary: Mapping[str, float]) -> float:
