@@ -42,6 +42,7 @@ from agents.train import (
     save_model,
 )
 from agents.wrappers import policy_action
+from baselines import CLASSICAL
 from softland_env import ENV_ID, ENV_IDS
 from softland_env.scoring import rank_key
 from softland_env.transition import N_OBS
@@ -53,6 +54,8 @@ BC_SEED = 777
 #: (agents.train's ``warm_start``) uses the transform of the RL run's wrapper instead.
 ACTION_TRANSFORM = "stay_lit"
 TRANSFORM_CHOICES = ("stay_lit", "lit_throttle", "started_throttle")
+#: What the imitation can learn from: "auto" (the env's one-phase guidance) or a classical name.
+TEACHERS = ("auto", *CLASSICAL)
 #: Where the fit's squared error is taken: on the deterministic action (PPO: the Gaussian mean
 #: clipped to [-1, 1]; SAC: its tanh), or on the raw output (PPO: the mean unclipped; SAC: the
 #: mean before the tanh, against atanh of the label clipped to +-PRE_SQUASH_LIMIT).
@@ -83,6 +86,14 @@ class ImitateArgs:
         "where the fit's error is taken: the action, or raw (before PPO's clip, SAC's tanh)",
         choices=FIT_SPACES,
     )
+    teacher: str = arg(
+        "auto",
+        "classical policy imitated (auto: guidance on v0, filtered-guidance on Hard)",
+        choices=TEACHERS,
+    )
+    teacher_switch_margin: float | None = arg(
+        None, "the teacher's two-phase switch margin in place of its own (baselines.common)"
+    )
     action_transform: str = arg(
         ACTION_TRANSFORM,
         "action transform the student is fitted and flown under (agents.wrappers)",
@@ -108,6 +119,8 @@ class ImitateArgs:
                 f"action_transform must be one of {TRANSFORM_CHOICES}, "
                 f"got {self.action_transform!r}"
             )
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"teacher must be one of {list(TEACHERS)}, got {self.teacher!r}")
         if not self.dispersion_scale >= 0:
             raise ValueError(f"dispersion_scale must be >= 0, got {self.dispersion_scale!r}")
 
@@ -116,22 +129,23 @@ class ImitateArgs:
         return Path(self.output_dir if self.output_dir is not None else f"runs/bc_{self.algo}")
 
 
-def validation_teacher_name(env_id: str) -> str:
-    """The name of :func:`teacher_for`'s policy."""
-    return str(teacher_for(env_id).name)
-
-
-def teacher_for(env_id: str) -> Any:
-    """The classical policy imitated on ``env_id``: ``baselines.guidance`` on SoftLanding-v0,
-    ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier."""
-    from baselines.filtered_guidance import FilteredGuidancePolicy
-    from baselines.guidance import GuidancePolicy
+def teacher_for(env_id: str, teacher: str = "auto", switch_margin: float | None = None) -> Any:
+    """The classical policy imitated on ``env_id``: ``teacher``, a name of
+    :data:`baselines.CLASSICAL`, or "auto": ``baselines.guidance`` on SoftLanding-v0,
+    ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier.
+    ``switch_margin``: the teacher's two-phase switch (:func:`baselines.common.two_phase_flow`)
+    in place of its own."""
+    from baselines import CLASSICAL
     from softland_env import env_params
 
     params = env_params(env_id)
-    if params.measured or params.ignition_delay > 0 or params.engine_time_constant > 0:
-        return FilteredGuidancePolicy(params)
-    return GuidancePolicy(params)
+    if teacher == "auto":
+        hard = params.measured or params.ignition_delay > 0 or params.engine_time_constant > 0
+        teacher = "filtered-guidance" if hard else "guidance"
+    if teacher not in CLASSICAL:
+        raise ValueError(f"teacher must be 'auto' or one of {sorted(CLASSICAL)}, got {teacher!r}")
+    kwargs = {} if switch_margin is None else {"switch_margin": switch_margin}
+    return CLASSICAL[teacher](params, **kwargs)
 
 
 class _DaggerRecorder:
@@ -192,14 +206,16 @@ def collect(
     transform: str = ACTION_TRANSFORM,
     env_id: str = ENV_ID,
     frame_stack: int = 1,
+    teacher: Any | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Model inputs and teacher labels along ``n`` episodes of ``env_id`` flown by ``student``
-    (or by the teacher, :func:`teacher_for`)."""
+    """Model inputs and ``teacher``'s labels (default :func:`teacher_for` ``env_id``) along ``n``
+    episodes of ``env_id`` flown by ``student`` (or by the teacher)."""
     from softland_env import env_params
     from softland_env.harness import evaluate, make_scenarios
 
     params = env_params(env_id)
-    rec = _DaggerRecorder(student, transform, teacher_for(env_id), frame_stack)
+    teacher = teacher_for(env_id) if teacher is None else teacher
+    rec = _DaggerRecorder(student, transform, teacher, frame_stack)
     scenarios = make_scenarios(
         n, seed=seed, dispersion_scale=dispersion_scale, dispersion=dict(params.dispersion)
     )
@@ -314,7 +330,10 @@ def imitate(args: ImitateArgs) -> Path:
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
     validation = ScenarioSets(args.eval_episodes, env_id=env_id)
     t0 = time.perf_counter()
-    obs, act = collect(None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k)
+    teacher = teacher_for(env_id, args.teacher, args.teacher_switch_margin)
+    obs, act = collect(
+        None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k, teacher
+    )
     best = None
     log = []
     for rnd in range(dagger_rounds + 1):
@@ -344,6 +363,7 @@ def imitate(args: ImitateArgs) -> Path:
                 transform,
                 env_id,
                 k,
+                teacher,
             )
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
     wall = time.perf_counter() - t0
@@ -354,7 +374,7 @@ def imitate(args: ImitateArgs) -> Path:
         json.dumps(
             {
                 "algo": algo,
-                "method": f"dagger-from-{validation_teacher_name(env_id)}",
+                "method": f"dagger-from-{teacher.name}",
                 "env": env_id,
                 "seed": seed,
                 "n_envs": 1,

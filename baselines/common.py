@@ -45,6 +45,29 @@ def flow_to_action(flow: np.ndarray, lit: np.ndarray, stage: EnvParams) -> np.nd
     return np.where(lit, a, -1.0)
 
 
+def two_phase_flow(
+    wanted: np.ndarray,
+    a_req: np.ndarray,
+    a_full: np.ndarray,
+    lit: np.ndarray,
+    tracking: np.ndarray,
+    switch_margin: float,
+    stage: EnvParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The burn's flow [kg/s] in two phases: the minimum flow until the stopping deceleration
+    ``a_req`` [m/s^2] reaches ``switch_margin`` times ``a_full`` (the net deceleration of full flow
+    at the MEASURED thrust), then ``wanted`` (the flow that holds ``a_req``) to the ground.
+
+    Why: the ignition margin keeps room for a heavy or weak stage, but a constant-deceleration
+    burn then spends that room for the whole burn (a gentler burn is a longer one: more gravity
+    loss). Once the engine runs, the thrust is measured, so the room can be spent last instead.
+    ``tracking`` (bool per row, from the policy's memory): the rows already in the second phase,
+    which they keep to the ground. Returns the flow and the new ``tracking``.
+    ``switch_margin = 0``: the second phase from ignition on, the one-phase burn."""
+    tracking = tracking | (lit & (a_req >= switch_margin * a_full))
+    return np.where(tracking, wanted, stage.min_flow), tracking
+
+
 def air_density(h: np.ndarray) -> np.ndarray:
     """The study's density polynomial (numpy, for the controllers' own models)."""
     from softland_env.physics import RHO_COEFFS

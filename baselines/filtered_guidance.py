@@ -52,6 +52,9 @@ low only stops the stage above the ground, where the engine cuts out at V = 0 an
 **The burn.** The wanted flow is led through the lag: the command is ``q + K (q_wanted - q)`` with
 ``K = 1 + lag_lead (1 / (1 - exp(-dt / tau)) - 1)`` (``lag_lead = 1``: the nominal lag brings the
 flow to the wanted one by the end of the cycle; ``K = 1`` without a lag), within 195 ... 325 kg/s.
+With ``switch_margin > 0`` (the ``two-phase-filtered-guidance`` baseline) the wanted flow is the
+minimum until ``a_req`` reaches ``switch_margin`` times full flow's net deceleration at the
+estimated thrust (:func:`baselines.common.two_phase_flow`), as in the guidance's two-phase burn.
 
 The tuning parameters are set from the VALIDATION scenario set, never the test set
 (``python -m baselines.tune_filtered_guidance``; the sweep is in docs/baselines.md).
@@ -64,7 +67,13 @@ import numbers
 
 import numpy as np
 
-from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
+from baselines.common import (
+    BaselinePolicy,
+    Measurements,
+    air_density,
+    flow_to_action,
+    two_phase_flow,
+)
 from softland_env.params import EnvParams
 
 #: Tuned on the validation set (see docs/baselines.md for the sweep).
@@ -75,7 +84,12 @@ DEFAULT_TUNING = {
     "aim_sigmas": 3.0,
     "lag_lead": 0.5,
     "process_noise": 0.01,
+    "switch_margin": 0.0,
 }
+
+#: What the ``two-phase-filtered-guidance`` baseline changes in :data:`DEFAULT_TUNING`, tuned on
+#: the validation set (``python -m baselines.tune_filtered_guidance --switch-margin ...``).
+TWO_PHASE_TUNING = {"switch_margin": 0.98}
 
 #: Forgetting factor per burn cycle of the exhaust-velocity estimate (a window of ~10 cycles: the
 #: ratio of the design mass to the true one drifts as fuel burns) and the weight of its design prior
@@ -94,7 +108,8 @@ _P11, _P12, _P22 = 4, 5, 6  # its covariance
 _F_PREV = 7  # the accelerometer sample of the previous sensor instant
 _DRAG_XY, _DRAG_XX = 8, 9  # least-squares sums of the drag area
 _BETA_XY, _BETA_XX = 10, 11  # least-squares sums of the exhaust velocity
-_HISTORY = 12  # flow, then fuel burned, of the last sensor_delay_cycles observations, newest first
+_TRACKING = 12  # 1 once the two-phase burn's second phase began
+_HISTORY = 13  # flow, then fuel burned, of the last sensor_delay_cycles observations, newest first
 
 
 def _check(
@@ -129,6 +144,7 @@ class FilteredGuidancePolicy(BaselinePolicy):
         self.aim_sigmas = _check("aim_sigmas", t["aim_sigmas"], 0.0, 10.0)
         self.lag_lead = _check("lag_lead", t["lag_lead"], 0.0, 2.0)
         self.process_noise = _check("process_noise", t["process_noise"], 0.0, low_open=True)
+        self.switch_margin = _check("switch_margin", t["switch_margin"], 0.0, 1.0)
         s = self.stage
         self.delay_cycles = s.sensor_delay_cycles
         self.memory_size = _HISTORY + 2 * self.delay_cycles
@@ -299,8 +315,34 @@ class FilteredGuidancePolicy(BaselinePolicy):
         # burn: hold the constant deceleration to the aim, led through the lag
         a_req = (np.maximum(v, 0.0) ** 2 - vtd2) / (2.0 * h_to_go)
         wanted = (a_req + g - drag) / theta
+        if self.switch_margin > 0:
+            wanted, tracking = two_phase_flow(
+                wanted,
+                a_req,
+                theta * s.max_flow - g,
+                lit_before,
+                memory[:, _TRACKING] > 0,
+                self.switch_margin,
+                s,
+            )
+            memory[:, _TRACKING] = tracking
         command = flow_now + self.lead_gain * (wanted - flow_now)
         return flow_to_action(command, lit, s)
 
 
-__all__ = ["DEFAULT_TUNING", "FilteredGuidancePolicy"]
+class TwoPhaseFilteredGuidancePolicy(FilteredGuidancePolicy):
+    """The filtered guidance with its two-phase burn (``switch_margin`` of
+    :data:`TWO_PHASE_TUNING`; the rest of :data:`DEFAULT_TUNING`)."""
+
+    name = "two-phase-filtered-guidance"
+
+    def __init__(self, stage: EnvParams | None = None, **tuning: float) -> None:
+        super().__init__(stage, **{**TWO_PHASE_TUNING, **tuning})
+
+
+__all__ = [
+    "DEFAULT_TUNING",
+    "TWO_PHASE_TUNING",
+    "FilteredGuidancePolicy",
+    "TwoPhaseFilteredGuidancePolicy",
+]

@@ -15,36 +15,64 @@ It uses only what the env's observation holds and only the design values of the 
   A margin below 1 leaves room for a heavier or weaker stage
   than the design; it costs a little fuel (gravity losses of a longer, gentler burn).
 - Burn: the flow that delivers ``a_req + g`` of specific force, within 195 ... 325 kg/s.
+- Two-phase burn (``switch_margin > 0``, the ``two-phase-guidance`` baseline): the minimum flow
+  from ignition until ``a_req`` reaches ``switch_margin`` times the net deceleration of full flow
+  at the measured thrust, then the burn above. The ignition margin's room for a heavy or weak
+  stage is then spent at the end of the burn, once the thrust is known, not over all of it
+  (:func:`baselines.common.two_phase_flow`).
 
-``ignition_margin`` is tuned on the validation scenario set, never the test set (see
-``python -m baselines.tune_guidance``).
+``ignition_margin`` and ``switch_margin`` are tuned on the validation scenario set, never the test
+set (see ``python -m baselines.tune_guidance``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from baselines.common import BaselinePolicy, Measurements, air_density, flow_to_action
+from baselines.common import (
+    BaselinePolicy,
+    Measurements,
+    air_density,
+    flow_to_action,
+    two_phase_flow,
+)
 from softland_env.params import EnvParams
 
 #: Tuned on the validation set (see docs/baselines.md for the sweep).
 DEFAULT_IGNITION_MARGIN = 0.93
+#: The ``two-phase-guidance`` baseline's switch margin, tuned on the validation set
+#: (``python -m baselines.tune_guidance --switch-margins ...``).
+TWO_PHASE_SWITCH_MARGIN = 0.99
 
 
 class GuidancePolicy(BaselinePolicy):
     """Constant-deceleration guidance with measured drag and thrust (see the module docstring)."""
 
     name = "guidance"
-    memory_size = 3  # lit flag, kappa (drag area per mass), mass at the kappa measurement
+    memory_size = 4  # lit flag, kappa (drag area per mass), mass at kappa, second phase flag
     lit_memory_slot = 0  # the memory column set once the engine is commanded lit
 
     def __init__(
-        self, stage: EnvParams | None = None, ignition_margin: float = DEFAULT_IGNITION_MARGIN
+        self,
+        stage: EnvParams | None = None,
+        ignition_margin: float = DEFAULT_IGNITION_MARGIN,
+        switch_margin: float = 0.0,
     ) -> None:
+        """``ignition_margin`` in (0, 1]: lights when ``a_req`` reaches it times full flow's
+        design deceleration. ``switch_margin`` in [0, 1]: 0 for the one-phase burn, else the
+        two-phase burn's switch (see the module docstring)."""
         super().__init__(stage)
-        if not (0.0 < ignition_margin <= 1.0):
-            raise ValueError(f"ignition_margin must be in (0, 1], got {ignition_margin!r}")
+        for name, value, low_open in (
+            ("ignition_margin", ignition_margin, True),
+            ("switch_margin", switch_margin, False),
+        ):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            ok = ok and (0.0 < value <= 1.0 if low_open else 0.0 <= value <= 1.0)
+            if not ok:
+                where = "(0, 1]" if low_open else "[0, 1]"
+                raise ValueError(f"{name} must be a number in {where}, got {value!r}")
         self.ignition_margin = float(ignition_margin)
+        self.switch_margin = float(switch_margin)
 
     def initial_memory(self, n: int) -> np.ndarray:
         mem = np.zeros((n, self.memory_size))
@@ -75,4 +103,31 @@ class GuidancePolicy(BaselinePolicy):
         lit = lit_before | ignite
         memory[:, 0] = lit
         flow = (a_req + s.gravity - drag) / theta
+        if self.switch_margin > 0:
+            flow, tracking = two_phase_flow(
+                flow,
+                a_req,
+                theta * s.max_flow - s.gravity,
+                engine_on,
+                memory[:, 3] > 0,
+                self.switch_margin,
+                s,
+            )
+            memory[:, 3] = tracking
         return flow_to_action(flow, lit, s)
+
+
+class TwoPhaseGuidancePolicy(GuidancePolicy):
+    """The guidance with its two-phase burn: the minimum flow from ignition, then the
+    constant-deceleration burn once the stopping deceleration reaches ``switch_margin`` times
+    full flow's at the measured thrust (see the module docstring)."""
+
+    name = "two-phase-guidance"
+
+    def __init__(
+        self,
+        stage: EnvParams | None = None,
+        ignition_margin: float = DEFAULT_IGNITION_MARGIN,
+        switch_margin: float = TWO_PHASE_SWITCH_MARGIN,
+    ) -> None:
+        super().__init__(stage, ignition_margin, switch_margin)

@@ -9,7 +9,10 @@ P(Vk <= 2 m/s) at each dispersion scale, the mean and largest landing speed, the
 whose engine stopped above the ground (V = 0, then a free fall) and the mean fuel relative to the
 perfect-knowledge bound, then the rule's pick: the highest P(Vk <= 2) at the worst of the scales,
 then the lowest largest landing speed over all scales (to 0.1 m/s: the margin to the 2 m/s line),
-then the least fuel at the first scale. The shipped defaults are its pick.
+then the least fuel at the first scale. The shipped defaults are its pick, with
+``switch_margin`` 0 (the one-phase burn); ``two-phase-filtered-guidance``'s switch margin
+(:data:`baselines.filtered_guidance.TWO_PHASE_TUNING`) is the pick of
+``--grid --switch-margin 0.95 0.96 0.97 0.98 0.99``, the rest at the defaults.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ SWEEP = {
     "aim_sigmas": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
     "lag_lead": [0.0, 0.5, 1.0],
     "process_noise": [0.01, 0.05, 0.1, 0.3],
+    "switch_margin": [0.0, 0.95, 0.96, 0.97, 0.98, 0.99],
 }
 
 

@@ -306,7 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--policy",
         required=True,
-        help="open-loop, lqr, guidance, filtered-guidance, a shipped agent of the env "
+        help="open-loop, lqr, guidance, filtered-guidance, two-phase-guidance, "
+        "two-phase-filtered-guidance, a shipped agent of the env "
         "(ppo, sac, ...; NAME@ENV for one trained for another env), or the path "
         "of a saved SB3 model",
     )

@@ -127,23 +127,49 @@ def run_leaderboard(
     return sorted(entries, key=rank_key)
 
 
-#: Per env, the classical policy whose ignition margin traces the frontier: the plain guidance
-#: does not land on Hard, the filtered guidance does.
-FRONTIER_CLASSICAL = {"SoftLanding-v0": "guidance", "SoftLandingHard-v0": "filtered-guidance"}
+#: Per env, the classical policies whose ignition margins trace the frontier, weakest first: the
+#: plain guidance does not land on Hard, the filtered guidance does; each with its two-phase burn.
+FRONTIER_CLASSICAL = {
+    "SoftLanding-v0": ("guidance", "two-phase-guidance"),
+    "SoftLandingHard-v0": ("filtered-guidance", "two-phase-filtered-guidance"),
+}
 #: Ignition margins of the guidance's trade-off curve (the tuned default is 0.93).
 FRONTIER_MARGINS = (0.85, 0.88, 0.9, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0)
 
 
+def classical_policy(name: str, params: EnvParams, ignition_margin: float) -> Any:
+    """The classical baseline ``name`` (a key of :data:`baselines.CLASSICAL`) with this ignition
+    margin, its other tuning as shipped."""
+    from baselines import CLASSICAL
+
+    if name not in CLASSICAL:
+        raise ValueError(f"classical must be one of {sorted(CLASSICAL)}, got {name!r}")
+    return CLASSICAL[name](params, ignition_margin=ignition_margin)
+
+
 @dataclass
 class Frontier:
-    """The guidance's fuel-versus-safety curve on the validation set, and the other policies'
-    points on the same scenarios: ``(margin, fuel_same_speed_ratio at x1, P(Vk <= 2) at x3)`` and
-    ``(name, fuel_same_speed_ratio at x1, P(Vk <= 2) at x3)``."""
+    """The classical policies' fuel-versus-safety curves on the validation set, and the other
+    policies' points on the same scenarios: per classical policy ``(margin,
+    fuel_same_speed_ratio at x1, P(Vk <= 2) at x3)``, and ``(name, fuel_same_speed_ratio at x1,
+    P(Vk <= 2) at x3)``."""
 
-    curve: list[tuple[float, float, float]]
+    curves: dict[str, list[tuple[float, float, float]]]
     points: list[tuple[str, float, float]]
     episodes: int
-    classical: str = "guidance"  # whose margin is swept: "guidance" or "filtered-guidance"
+
+    def verdict(self, classical: str, fuel: float, p_soft: float) -> str:
+        """ "yes" where a policy at (``fuel``, ``p_soft``) beats ``classical``'s curve (some point
+        of it is both thirstier and no safer, one of them strictly, and none dominates it), "no"
+        where a curve point dominates it, else "on it"."""
+        curve = self.curves[classical]
+        beats = any(
+            cf >= fuel and cp <= p_soft and (cf > fuel or cp < p_soft) for _m, cf, cp in curve
+        )
+        dominated = any(
+            cf <= fuel and cp >= p_soft and (cf < fuel or cp > p_soft) for _m, cf, cp in curve
+        )
+        return "yes" if beats and not dominated else ("no" if dominated else "on it")
 
 
 def guidance_frontier(
@@ -152,19 +178,16 @@ def guidance_frontier(
     episodes: int = DEFAULT_EPISODES,
     margins: tuple[float, ...] = FRONTIER_MARGINS,
     progress: bool = False,
-    classical: str = "guidance",
+    classical: tuple[str, ...] = ("guidance",),
 ) -> Frontier:
-    """Sweep the ignition margin of ``classical`` ("guidance", or "filtered-guidance" on the Hard
-    tier, where the plain guidance does not land) on the VALIDATION set (never the test set) and
-    fly every other ranked policy of ``entries`` on the same scenarios."""
-    from baselines.filtered_guidance import FilteredGuidancePolicy
-    from baselines.guidance import GuidancePolicy
-
-    classes = {"guidance": GuidancePolicy, "filtered-guidance": FilteredGuidancePolicy}
-    if classical not in classes:
-        raise ValueError(f"classical must be one of {sorted(classes)}, got {classical!r}")
-    make_classical = classes[classical]
-
+    """Sweep the ignition margin of each of ``classical`` ("guidance", "two-phase-guidance", or
+    on the Hard tier, where the plain guidance does not land, "filtered-guidance" and
+    "two-phase-filtered-guidance") on the VALIDATION set (never the test set), and fly every
+    other ranked policy of ``entries`` on the same scenarios."""
+    if isinstance(classical, str):
+        classical = (classical,)
+    for name in classical:
+        classical_policy(name, params, 1.0)  # an unknown name raises here, before any flight
     sets = {
         scale: make_scenarios(
             episodes, split="validation", dispersion_scale=scale, dispersion=dict(params.dispersion)
@@ -183,18 +206,21 @@ def guidance_frontier(
     others = [
         e
         for e in entries
-        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name != classical)
+        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name not in classical)
     ]
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(margins) + len(others), desc=f"{classical} frontier", unit="policy")
-    curve = []
-    for margin in margins:
-        curve.append((margin, *fly(make_classical(params, ignition_margin=margin))))
-        if bar is not None:
-            bar.update(1)
+        total = len(margins) * len(classical) + len(others)
+        bar = tqdm(total=total, desc="classical frontiers", unit="policy")
+    curves: dict[str, list[tuple[float, float, float]]] = {}
+    for name in classical:
+        curves[name] = []
+        for margin in margins:
+            curves[name].append((margin, *fly(classical_policy(name, params, margin))))
+            if bar is not None:
+                bar.update(1)
     points = []
     for e in others:
         points.append((e.name, *fly(e.policy)))
@@ -202,34 +228,40 @@ def guidance_frontier(
             bar.update(1)
     if bar is not None:
         bar.close()
-    return Frontier(curve, points, episodes, classical)
+    return Frontier(curves, points, episodes)
 
 
 def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") -> str:
-    """The frontier as tables: the curve, then each policy and whether it beats the curve (it
-    does when some curve point is both thirstier and no safer, with at least one strictly)."""
-    c = frontier.classical
+    """The frontier as tables: each classical curve, then each policy and, per curve, whether it
+    beats it (:meth:`Frontier.verdict`)."""
+    names = list(frontier.curves)
     lines = [
-        f"\n### Fuel versus safety against the {c} frontier (validation set, "
+        f"\n### Fuel versus safety against the classical frontiers (validation set, "
         f"{frontier.episodes} scenarios per level)\n",
-        f"The {c}'s ignition margin swept; fuel / same-speed bound at x1, "
+        f"The ignition margin of {', '.join(names)} swept; fuel / same-speed bound at x1, "
         "P(Vk <= 2 m/s) at x3. "
-        f"A policy beats the {c} where it sits above and to the left of this curve "
+        "A policy beats a classical policy where it sits above and to the left of its curve "
         f"({figure}).\n",
-        f"| {c} margin | fuel/same-speed bound x1 | P(Vk<=2) x3 % |",
-        "|---|---|---|",
+        "| margin | "
+        + " | ".join(f"{c}: fuel/same-speed x1 | {c}: P(Vk<=2) x3 %" for c in names)
+        + " |",
+        "|---|" + "---|---|" * len(names),
     ]
-    lines += [f"| {m:g} | {f:.4f} | {100 * p:.1f} |" for m, f, p in frontier.curve]
+    for i, margin in enumerate(frontier.curves[names[0]]):
+        cells = " | ".join(
+            f"{frontier.curves[c][i][1]:.4f} | {100 * frontier.curves[c][i][2]:.1f}" for c in names
+        )
+        lines.append(f"| {margin[0]:g} | {cells} |")
     lines += [
         "",
-        "| policy | fuel/same-speed bound x1 | P(Vk<=2) x3 % | beats the frontier |",
-        "|---|---|---|---|",
+        "| policy | fuel/same-speed bound x1 | P(Vk<=2) x3 % | "
+        + " | ".join(f"beats {c}" for c in names)
+        + " |",
+        "|---|---|---|" + "---|" * len(names),
     ]
     for name, f, p in frontier.points:
-        beats = any(cf >= f and cp <= p and (cf > f or cp < p) for _m, cf, cp in frontier.curve)
-        dominated = any(cf <= f and cp >= p and (cf < f or cp > p) for _m, cf, cp in frontier.curve)
-        verdict = "yes" if beats and not dominated else ("no" if dominated else "on it")
-        lines.append(f"| {name} | {f:.4f} | {100 * p:.1f} | {verdict} |")
+        verdicts = " | ".join(frontier.verdict(c, f, p) for c in names)
+        lines.append(f"| {name} | {f:.4f} | {100 * p:.1f} | {verdicts} |")
     return "\n".join(lines) + "\n"
 
 
@@ -370,11 +402,10 @@ def write_outputs(
         if frontiers and env_id in frontiers:
             fr = frontiers[env_id]
             paths["frontier" + suffix] = plots.plot_frontier(
-                fr.curve,
+                {f"{c}, ignition margin swept": curve for c, curve in fr.curves.items()},
                 fr.points,
                 out / f"frontier{suffix}.png",
-                f"{env_id}: learned policies against the {fr.classical} frontier (validation set)",
-                curve_label=f"{fr.classical}, ignition margin swept",
+                f"{env_id}: policies against the classical frontiers (validation set)",
             )
     return paths
 

@@ -139,29 +139,30 @@ def plot_fuel_vs_soft(
 
 
 def plot_frontier(
-    curve: Sequence[tuple[float, float, float]],
+    curves: Mapping[str, Sequence[tuple[float, float, float]]],
     points: Sequence[tuple[str, float, float]],
     path: str | Path,
     title: str,
-    curve_label: str = "guidance, ignition margin swept",
 ) -> Path:
-    """A classical policy's trade-off curve, ``(parameter, fuel ratio, P(Vk <= 2) at x3)``, and
-    other policies as points ``(name, fuel ratio, P)``: a point above and to the left of the curve
-    is safer at the same fuel, or cheaper at the same safety."""
+    """Classical policies' trade-off curves, label -> ``[(parameter, fuel ratio, P(Vk <= 2) at
+    x3)]``, and other policies as points ``(name, fuel ratio, P)``: a point above and to the left
+    of a curve is safer at the same fuel, or cheaper at the same safety."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.0, 4.4))
-    xs = [c[1] for c in curve]
-    ys = [c[2] for c in curve]
-    ax.plot(xs, ys, "-o", color="black", ms=4, lw=1.2, label=curve_label)
-    for param, x, y in curve:
-        ax.annotate(
-            f"{param:g}",
-            (x, y),
-            textcoords="offset points",
-            xytext=(4, -10),
-            fontsize=7,
-            color="dimgray",
-        )
+    ys: list[float] = []
+    for (label, curve), style in zip(curves.items(), ("-o", "--s", ":^", "-.v"), strict=False):
+        xs = [c[1] for c in curve]
+        ys += [c[2] for c in curve]
+        ax.plot(xs, [c[2] for c in curve], style, color="black", ms=4, lw=1.2, label=label)
+        for param, x, y in curve:
+            ax.annotate(
+                f"{param:g}",
+                (x, y),
+                textcoords="offset points",
+                xytext=(4, -10),
+                fontsize=7,
+                color="dimgray",
+            )
     # policies far below the curve (e.g. the v0 agents flown on Hard, which never land) would
     # squash it into a corner: they are listed in the tables, not drawn
     floor = min(ys) - 0.25

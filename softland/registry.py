@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 import agents
-from baselines.filtered_guidance import FilteredGuidancePolicy
-from baselines.guidance import GuidancePolicy
+from baselines.filtered_guidance import FilteredGuidancePolicy, TwoPhaseFilteredGuidancePolicy
+from baselines.guidance import GuidancePolicy, TwoPhaseGuidancePolicy
 from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
 from softland.reproduction import without_mass_scatter
@@ -64,6 +64,18 @@ BASELINES: tuple[PolicySpec, ...] = (
         "baseline",
         "ours: Kalman-filtered, anticipates delay and lag",
         FilteredGuidancePolicy,
+    ),
+    PolicySpec(
+        "two-phase-guidance",
+        "baseline",
+        "ours: the guidance, minimum flow until the measured thrust says go",
+        TwoPhaseGuidancePolicy,
+    ),
+    PolicySpec(
+        "two-phase-filtered-guidance",
+        "baseline",
+        "ours: the filtered guidance with the two-phase burn",
+        TwoPhaseFilteredGuidancePolicy,
     ),
 )
 

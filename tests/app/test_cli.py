@@ -68,14 +68,14 @@ def test_leaderboard_end_to_end(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     md = (tmp_path / "leaderboard.md").read_text()
     v0, hard = md.split("## SoftLandingHard-v0")
-    assert "## SoftLanding-v0" in v0 and re.search(r"\| 1 \| (filtered-)?guidance \|", v0)
-    assert "against the guidance frontier" in v0 and (tmp_path / "frontier.png").stat().st_size
+    assert "## SoftLanding-v0" in v0 and re.search(r"\| 1 \| two-phase-(filtered-)?guidance \|", v0)
+    assert "against the classical frontiers" in v0 and (tmp_path / "frontier.png").stat().st_size
+    assert "| guidance: fuel/same-speed x1 |" in v0 and "two-phase-guidance: fuel" in v0
     assert "| guidance |" in hard
-    # on Hard the plain guidance does not land: the filtered guidance's margin is swept there
-    assert "against the filtered-guidance frontier" in hard
-    assert (
-        "| filtered-guidance margin |" in hard and (tmp_path / "frontier_hard.png").stat().st_size
-    )
+    # on Hard the plain guidance does not land: the filtered guidances' margins are swept there
+    assert "| filtered-guidance: fuel/same-speed x1 |" in hard
+    assert "two-phase-filtered-guidance: fuel" in hard
+    assert (tmp_path / "frontier_hard.png").stat().st_size
     rows = (tmp_path / "leaderboard.csv").read_text().splitlines()
     n_policies = len([r for r in rows[1:] if r.startswith("SoftLanding-v0,")]) // 3
     assert n_policies >= 4 and len(rows) == 1 + 2 * n_policies * 3

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.guidance import GuidancePolicy
+from baselines.filtered_guidance import TwoPhaseFilteredGuidancePolicy
+from baselines.guidance import GuidancePolicy, TwoPhaseGuidancePolicy
 from baselines.lqr import LQRPolicy
 from baselines.open_loop import OpenLoopPolicy
 from softland_env.bound import fuel_bound
@@ -27,6 +28,8 @@ def test_no_policy_beats_the_same_speed_bound(params):
         LQRPolicy(params),
         OpenLoopPolicy(params),
         GuidancePolicy(params, ignition_margin=0.8),
+        TwoPhaseGuidancePolicy(params),  # the closest to the bound: tested on both envs
+        TwoPhaseFilteredGuidancePolicy(params),
     ):
         r = evaluate(policy, scenarios, params=params, same_speed_bound=True)
         rec = r.records
