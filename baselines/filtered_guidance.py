@@ -88,8 +88,9 @@ DEFAULT_TUNING = {
 }
 
 #: What the ``two-phase-filtered-guidance`` baseline changes in :data:`DEFAULT_TUNING`, tuned on
-#: the validation set (``python -m baselines.tune_filtered_guidance --switch-margin ...``).
-TWO_PHASE_TUNING = {"switch_margin": 0.98}
+#: the validation set (``python -m baselines.tune_filtered_guidance --grid --episodes 5000
+#: --switch-margin 0.95 0.96 0.97 0.98``; docs/baselines.md).
+TWO_PHASE_TUNING = {"switch_margin": 0.96}
 
 #: Forgetting factor per burn cycle of the exhaust-velocity estimate (a window of ~10 cycles: the
 #: ratio of the design mass to the true one drifts as fuel burns) and the weight of its design prior

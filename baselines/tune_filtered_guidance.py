@@ -12,7 +12,7 @@ then the lowest largest landing speed over all scales (to 0.1 m/s: the margin to
 then the least fuel at the first scale. The shipped defaults are its pick, with
 ``switch_margin`` 0 (the one-phase burn); ``two-phase-filtered-guidance``'s switch margin
 (:data:`baselines.filtered_guidance.TWO_PHASE_TUNING`) is the pick of
-``--grid --switch-margin 0.95 0.96 0.97 0.98 0.99``, the rest at the defaults.
+``--grid --episodes 5000 --switch-margin 0.95 0.96 0.97 0.98``, the rest at the defaults.
 """
 
 from __future__ import annotations

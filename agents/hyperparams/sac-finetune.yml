@@ -5,9 +5,13 @@
 # ~140 cycles after the throttle that earned it), then SAC improves the actor, held near the
 # imitation's mean action (behavior_penalty) and at a tenth of the critics' learning rate
 # (actor_lr_scale). Without those two, every probe collapsed within 150k steps of the release.
+# behavior_penalty 100 (was 30 in 0.3.0): at 30 the first 50k steps after the release already
+# cost 2 points of x3 safety on seed 2 (99.8 -> 97.6 %, 500 validation scenarios); at 100 it
+# held 99.6 % over 250k steps (runs/probe_sac_J). The imitation's round is chosen on 500
+# validation scenarios per scale (was 200: its x3 figure swung by 5-30 points between rounds).
 SoftLanding-v0:
   n_envs: 8
-  n_timesteps: !!float 6e5
+  n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
   learning_rate: lin_1e-4
   buffer_size: 300000
@@ -32,7 +36,8 @@ SoftLanding-v0:
       dagger_rounds: 8
       epochs: 6
       dispersion_scale: 3.0
+      eval_episodes: 500
     freeze_actor_steps: 150000
     actor_log_std: -1.5
-    behavior_penalty: 30.0
+    behavior_penalty: 100.0
     actor_lr_scale: 0.1

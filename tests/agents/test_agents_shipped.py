@@ -56,3 +56,15 @@ def test_shipped_agent_reaches_its_card(name: str) -> None:
             assert _within_mean(
                 fig["fuel_same_speed_ratio"], fig["fuel_same_speed_ratio_std"], ratios
             ), (name, scale, "fuel_same_speed_ratio")
+
+
+def test_select_model_ranks_on_the_env_asked_for(capsys):
+    """On Hard, Hard's agent ranks before the v0 agent (which never lands there)."""
+    from agents.select_model import main
+
+    pretrained = agents.PRETRAINED_DIR
+    v0, hard = str(pretrained / "ppo.zip"), str(pretrained / "ppo-hard.zip")
+    main([v0, hard, "--env", "SoftLandingHard-v0", "--episodes", "10", "--scales", "1", "3"])
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert [line.split()[0] for line in lines] == [hard, v0]
+    assert "x3: P(Vk<=2)=" in lines[0] and "fuel/same-speed=" in lines[0]

@@ -196,6 +196,21 @@ def test_imitation_cli_is_the_dataclass() -> None:
         parse(B.ImitateArgs, ["--rounds", "3"])
 
 
+def test_imitation_teacher_is_any_classical_guidance() -> None:
+    assert B.teacher_for("SoftLanding-v0").name == "guidance"
+    assert B.teacher_for("SoftLandingHard-v0").name == "filtered-guidance"
+    two = B.teacher_for("SoftLanding-v0", "two-phase-guidance", switch_margin=0.97)
+    assert two.name == "two-phase-guidance" and two.switch_margin == 0.97
+    hard = B.teacher_for("SoftLandingHard-v0", "two-phase-filtered-guidance")
+    assert hard.switch_margin > 0 and hard.delay_cycles >= 1
+    with pytest.raises(ValueError, match="teacher must be"):
+        B.teacher_for("SoftLanding-v0", "lqr")
+    with pytest.raises(ValueError, match="teacher must be one of"):
+        B.ImitateArgs(teacher="bang-bang")
+    with pytest.raises(ValueError, match="switch_margin"):
+        B.teacher_for("SoftLanding-v0", "guidance", switch_margin=2.0)
+
+
 def test_resume_skips_a_truncated_checkpoint(tmp_path: Path) -> None:
     good = tmp_path / f"{T.CHECKPOINT_PREFIX}_100_steps.zip"
     with zipfile.ZipFile(good, "w") as zf:
