@@ -1,4 +1,4 @@
-"""Compare candidate models on the VALIDATION set (never the test set), ranked by the project's rule.
+"""Compare candidate models on the VALIDATION set (never the test set), ranked by our rule.
 
     python -m agents.select_model runs/a/best_model.zip runs/b/final_model.zip ...
         [--env SoftLandingHard-v0] [--episodes 1000] [--scales 1 2 3]
