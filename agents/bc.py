@@ -94,6 +94,9 @@ class ImitateArgs:
     teacher_switch_margin: float | None = arg(
         None, "the teacher's two-phase switch margin in place of its own (baselines.common)"
     )
+    teacher_ignition_margin: float | None = arg(
+        None, "the teacher's ignition margin in place of its own"
+    )
     action_transform: str = arg(
         ACTION_TRANSFORM,
         "action transform the student is fitted and flown under (agents.wrappers)",
@@ -129,12 +132,17 @@ class ImitateArgs:
         return Path(self.output_dir if self.output_dir is not None else f"runs/bc_{self.algo}")
 
 
-def teacher_for(env_id: str, teacher: str = "auto", switch_margin: float | None = None) -> Any:
+def teacher_for(
+    env_id: str,
+    teacher: str = "auto",
+    switch_margin: float | None = None,
+    ignition_margin: float | None = None,
+) -> Any:
     """The classical policy imitated on ``env_id``: ``teacher``, a name of
     :data:`baselines.CLASSICAL`, or "auto": ``baselines.guidance`` on SoftLanding-v0,
     ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier.
-    ``switch_margin``: the teacher's two-phase switch (:func:`baselines.common.two_phase_flow`)
-    in place of its own."""
+    ``switch_margin`` (the two-phase switch, :func:`baselines.common.two_phase_flow`) and
+    ``ignition_margin``: the teacher's, in place of its own (None: its own)."""
     from baselines import CLASSICAL
     from softland_env import env_params
 
@@ -144,7 +152,11 @@ def teacher_for(env_id: str, teacher: str = "auto", switch_margin: float | None 
         teacher = "filtered-guidance" if hard else "guidance"
     if teacher not in CLASSICAL:
         raise ValueError(f"teacher must be 'auto' or one of {sorted(CLASSICAL)}, got {teacher!r}")
-    kwargs = {} if switch_margin is None else {"switch_margin": switch_margin}
+    kwargs = {
+        k: v
+        for k, v in (("switch_margin", switch_margin), ("ignition_margin", ignition_margin))
+        if v is not None
+    }
     return CLASSICAL[teacher](params, **kwargs)
 
 
@@ -330,7 +342,9 @@ def imitate(args: ImitateArgs) -> Path:
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
     validation = ScenarioSets(args.eval_episodes, env_id=env_id)
     t0 = time.perf_counter()
-    teacher = teacher_for(env_id, args.teacher, args.teacher_switch_margin)
+    teacher = teacher_for(
+        env_id, args.teacher, args.teacher_switch_margin, args.teacher_ignition_margin
+    )
     obs, act = collect(
         None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k, teacher
     )
@@ -375,6 +389,8 @@ def imitate(args: ImitateArgs) -> Path:
             {
                 "algo": algo,
                 "method": f"dagger-from-{teacher.name}",
+                "teacher_ignition_margin": teacher.ignition_margin,
+                "teacher_switch_margin": teacher.switch_margin,
                 "env": env_id,
                 "seed": seed,
                 "n_envs": 1,

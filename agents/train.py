@@ -502,11 +502,25 @@ def warm_start(
         with torch.no_grad():
             layer.weight.zero_()
             layer.bias.fill_(float(log_std))
+    constrain_to_start(model, warm)
+    return time.perf_counter() - t0
+
+
+def constrain_to_start(
+    model: Any, warm: Mapping[str, Any], start: str | Path | None = None
+) -> None:
+    """The RL phase's training-time patches of a warm start: the behaviour penalty towards the
+    imitation start and the slower actor (SAC). ``start``: the imitation's saved model, whose
+    actor is the penalty's reference; None: ``model``'s actor as it is now (a fresh run, just
+    after the imitation). A resumed run passes its ``imitation/best_model.zip``: the patches are
+    not saved with checkpoints, and the reference must stay the imitation, not the checkpoint."""
     if warm.get("behavior_penalty", 0.0) > 0:
-        regularize_towards_start(model, float(warm["behavior_penalty"]))
+        reference = None
+        if start is not None:
+            reference = type(model).load(str(start), device="cpu").policy.actor.state_dict()
+        regularize_towards_start(model, float(warm["behavior_penalty"]), reference)
     if warm.get("actor_lr_scale", 1.0) != 1.0:
         slow_actor(model, float(warm["actor_lr_scale"]))
-    return time.perf_counter() - t0
 
 
 def slow_actor(model: Any, scale: float) -> None:
@@ -530,7 +544,9 @@ def slow_actor(model: Any, scale: float) -> None:
     model._excluded_save_params = excluded_save_params
 
 
-def regularize_towards_start(model: Any, weight: float) -> None:
+def regularize_towards_start(
+    model: Any, weight: float, reference: Mapping[str, Any] | None = None
+) -> None:
     """SAC: add ``weight * |mu(s) - mu_start(s)|^2`` to the actor's loss, ``mu`` the actor's
     deterministic action and ``mu_start`` that of its imitation start (a policy constraint in the
     manner of TD3+BC, Fujimoto & Gu 2021). The critics' targets are left alone.
@@ -544,10 +560,11 @@ def regularize_towards_start(model: Any, weight: float) -> None:
     ``actor.action_log_prob(obs)`` called with gradients on (the targets call it under
     ``no_grad``), so the penalty is added there, divided by the entropy coefficient. A
     training-time patch of this model object only: nothing of it is saved, and the saved policy
-    is a plain SB3 SACPolicy."""
+    is a plain SB3 SACPolicy. ``reference``: the start actor's state dict (default: the actor's
+    own, now)."""
     actor = model.policy.actor
     start = model.policy.make_actor()  # a fresh copy (deepcopy fails once a forward ran)
-    start.load_state_dict(actor.state_dict())
+    start.load_state_dict(actor.state_dict() if reference is None else reference)
     start.requires_grad_(False)
     plain = actor.action_log_prob
 
@@ -645,6 +662,8 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
         imitation_wall = json.loads((output_dir / "imitation" / "run.json").read_text())[
             "wall_time_s"
         ]
+        if warm is not None:
+            constrain_to_start(model, warm, output_dir / "imitation" / "best_model.zip")
     (output_dir / "config.yml").write_text(
         yaml.safe_dump({args.env: {**hp, "n_envs": n_envs, "n_timesteps": total}})
     )

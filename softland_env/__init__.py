@@ -24,7 +24,7 @@ from softland_env.params import HARD_PARAMS, EnvParams
 #: The older name of :class:`EnvParams` (the same class).
 StageParameters = EnvParams
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"

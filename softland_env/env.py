@@ -175,6 +175,8 @@ class SoftLandingEnv(gym.Env):
       of sigma 0.1 m, 0.1 m/s and 0.1 m/s^2 and report values one cycle (0.04 s) old.
       Observations 0-2, and 6 computed from them, are the measured values; their bounds are
       wider (lows -0.01, -0.05, -0.05; altitude high 1.01).
+    - Both envs (softland 0.3.0, 0.4.0): episodes unchanged, bit for bit; what changed is the
+      scoring, the baselines and the agents around them (CHANGELOG.md).
     """
 
     metadata = METADATA

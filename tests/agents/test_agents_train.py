@@ -209,6 +209,10 @@ def test_imitation_teacher_is_any_classical_guidance() -> None:
         B.ImitateArgs(teacher="bang-bang")
     with pytest.raises(ValueError, match="switch_margin"):
         B.teacher_for("SoftLanding-v0", "guidance", switch_margin=2.0)
+    later = B.teacher_for("SoftLanding-v0", ignition_margin=0.94)
+    assert later.name == "guidance" and later.ignition_margin == 0.94
+    with pytest.raises(ValueError, match="ignition_margin"):
+        B.teacher_for("SoftLandingHard-v0", ignition_margin=0.0)
 
 
 def test_resume_skips_a_truncated_checkpoint(tmp_path: Path) -> None:

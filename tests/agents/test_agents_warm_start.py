@@ -247,3 +247,35 @@ def test_slow_actor_scales_only_the_actor_and_saves(tmp_path: Path) -> None:
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
     model.save(tmp_path / "m.zip")  # the patch is not pickled with the model
     assert SAC.load(tmp_path / "m.zip").learning_rate == 1e-3
+
+
+def test_a_resumed_run_is_held_near_its_imitation_not_its_checkpoint(tmp_path: Path) -> None:
+    """constrain_to_start with the imitation's saved model (what a resumed run passes): the
+    penalty's reference is that model's actor, and the actor's learning rate is scaled again."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import configure
+
+    from agents.train import constrain_to_start
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    env = SoftLandingVecEnv(1, seed=0)
+    imitation = SAC("MlpPolicy", env, ent_coef=0.01, seed=1)
+    imitation.save(tmp_path / "imitation.zip")
+    resumed = SAC("MlpPolicy", env, ent_coef=0.01, learning_rate=1e-3, seed=2)
+    resumed.set_logger(configure(None, []))
+    obs = torch.as_tensor(_obs(32, np.random.default_rng(4)))
+    with torch.no_grad():
+        reference = imitation.actor(obs, deterministic=True)
+        mu = resumed.actor(obs, deterministic=True)
+        torch.manual_seed(7)
+        _, plain_logp = resumed.actor.action_log_prob(obs)
+    assert float((mu - reference).abs().max()) > 1e-3  # two different actors
+    constrain_to_start(
+        resumed, {"behavior_penalty": 3.0, "actor_lr_scale": 0.5}, tmp_path / "imitation.zip"
+    )
+    torch.manual_seed(7)
+    _, logp = resumed.actor.action_log_prob(obs)
+    expected = plain_logp + 3.0 * ((mu - reference) ** 2).sum(-1) / 0.01
+    torch.testing.assert_close(logp.detach(), expected)
+    resumed._update_learning_rate([resumed.actor.optimizer, resumed.critic.optimizer])
+    assert resumed.actor.optimizer.param_groups[0]["lr"] == pytest.approx(5e-4)
