@@ -224,6 +224,8 @@ def test_registry_names_and_unknown_policy():
         "lqr",
         "guidance",
         "filtered-guidance",
+        "two-phase-guidance",
+        "two-phase-filtered-guidance",
         *sorted(own),
         *sorted(others),
     )
