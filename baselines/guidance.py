@@ -42,7 +42,7 @@ from softland_env.params import EnvParams
 DEFAULT_IGNITION_MARGIN = 0.93
 #: The ``two-phase-guidance`` baseline's switch margin, tuned on the validation set
 #: (``python -m baselines.tune_guidance --switch-margins ...``).
-TWO_PHASE_SWITCH_MARGIN = 0.99
+TWO_PHASE_SWITCH_MARGIN = 1.0
 
 
 class GuidancePolicy(BaselinePolicy):

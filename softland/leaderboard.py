@@ -159,10 +159,14 @@ class Frontier:
     episodes: int
 
     def verdict(self, classical: str, fuel: float, p_soft: float) -> str:
-        """ "yes" where a policy at (``fuel``, ``p_soft``) beats ``classical``'s curve (some point
-        of it is both thirstier and no safer, one of them strictly, and none dominates it), "no"
-        where a curve point dominates it, else "on it"."""
+        """The verdict of a policy at (``fuel``, ``p_soft``) against ``classical``'s curve: "yes"
+        where it beats it (some point of it is both thirstier and no safer, one of them strictly,
+        and none dominates it), "no" where a curve point dominates it, "no (less safe than all
+        of it)" below the curve's least safe point (cheaper only by landing hard), else "on it".
+        """
         curve = self.curves[classical]
+        if p_soft < min(cp for _m, _cf, cp in curve):
+            return "no (less safe than all of it)"
         beats = any(
             cf >= fuel and cp <= p_soft and (cf > fuel or cp < p_soft) for _m, cf, cp in curve
         )

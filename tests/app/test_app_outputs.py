@@ -359,3 +359,19 @@ def test_resolve_policy_names_without_building():
     assert kind == "baseline" and spec.name == "filtered-guidance"
     with pytest.raises(ValueError, match="no shipped agent 'sac' for SoftLandingHard-v0"):
         registry.resolve_policy("sac", hard)
+
+
+def test_frontier_verdicts_on_a_constructed_curve():
+    from softland.leaderboard import Frontier, frontier_markdown
+
+    curve = [(0.9, 1.03, 1.0), (0.95, 1.02, 0.99), (1.0, 1.01, 0.95)]
+    fr = Frontier({"guidance": curve, "other": [(m, f + 0.1, p) for m, f, p in curve]}, [], 10)
+    assert fr.verdict("guidance", 1.015, 1.0) == "yes"  # cheaper than 1.03 at the same safety
+    assert fr.verdict("guidance", 1.025, 0.98) == "no"  # 1.02 at 0.99 dominates it
+    assert fr.verdict("guidance", 1.02, 0.99) == "on it"
+    assert fr.verdict("guidance", 1.0, 0.5) == "no (less safe than all of it)"
+    assert fr.verdict("other", 1.025, 0.98) == "yes"
+    fr.points.append(("agent", 1.015, 1.0))
+    md = frontier_markdown(fr)
+    assert "| margin | guidance: fuel/same-speed x1 | guidance: P(Vk<=2) x3 % | other:" in md
+    assert "| agent | 1.0150 | 100.0 | yes | yes |" in md
