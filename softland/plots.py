@@ -143,32 +143,47 @@ def plot_frontier(
     points: Sequence[tuple[str, float, float]],
     path: str | Path,
     title: str,
+    zoom_floor: float = 0.98,
 ) -> Path:
     """Classical policies' trade-off curves, label -> ``[(parameter, fuel ratio, P(Vk <= 2) at
     x3)]``, and other policies as points ``(name, fuel ratio, P)``: a point above and to the left
-    of a curve is safer at the same fuel, or cheaper at the same safety."""
+    of a curve is safer at the same fuel, or cheaper at the same safety. Left: everything that
+    lands (policies far below the curves are listed in the tables, not drawn); right: the same
+    zoomed to P >= ``zoom_floor``, where the policies worth comparing are, with the margins."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.0, 4.4))
-    ys: list[float] = []
-    for (label, curve), style in zip(curves.items(), ("-o", "--s", ":^", "-.v"), strict=False):
-        xs = [c[1] for c in curve]
-        ys += [c[2] for c in curve]
-        ax.plot(xs, [c[2] for c in curve], style, color="black", ms=4, lw=1.2, label=label)
-        for param, x, y in curve:
-            ax.annotate(
-                f"{param:g}",
-                (x, y),
-                textcoords="offset points",
-                xytext=(4, -10),
-                fontsize=7,
-                color="dimgray",
-            )
-    # policies far below the curve (e.g. the v0 agents flown on Hard, which never land) would
-    # squash it into a corner: they are listed in the tables, not drawn
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11.0, 4.4))
+    ys = [c[2] for curve in curves.values() for c in curve]
+    # policies far below the curves (e.g. the v0 agents flown on Hard, which never land) would
+    # squash them into a corner
     floor = min(ys) - 0.25
     shown = [p for p in points if p[2] >= floor]
-    for i, (name, x, y) in enumerate(shown):
-        ax.scatter([x], [y], s=55, color=f"C{i % 10}", marker="D", label=name, zorder=3)
+    styles = ("-o", "--s", ":^", "-.v")
+    for panel, labelled in ((ax, False), (zoom, True)):
+        for (label, curve), style in zip(curves.items(), styles, strict=False):
+            panel.plot(
+                [c[1] for c in curve],
+                [c[2] for c in curve],
+                style,
+                color="black",
+                ms=4,
+                lw=1.2,
+                label=label,
+            )
+            if labelled:
+                for param, x, y in curve:
+                    if y >= zoom_floor:
+                        panel.annotate(
+                            f"{param:g}",
+                            (x, y),
+                            textcoords="offset points",
+                            xytext=(3, -9),
+                            fontsize=6,
+                            color="dimgray",
+                        )
+        for i, (name, x, y) in enumerate(shown):
+            panel.scatter([x], [y], s=50, color=f"C{i % 10}", marker="D", label=name, zorder=3)
+        panel.set_xlabel("fuel / same-speed bound, x1 (lower is better)")
+        panel.grid(alpha=0.3)
     if len(shown) < len(points):
         ax.text(
             0.01,
@@ -178,9 +193,14 @@ def plot_frontier(
             fontsize=7,
             color="dimgray",
         )
-    ax.set_xlabel("fuel / same-speed bound, x1 (lower is better)")
+    near = [(c[1], c[2]) for curve in curves.values() for c in curve if c[2] >= zoom_floor]
+    if near:
+        x_hi = max(x for x, _ in near) + 0.004
+        inside = near + [(x, y) for _n, x, y in shown if y >= zoom_floor and x <= x_hi]
+        zoom.set_xlim(min(x for x, _ in inside) - 0.001, x_hi)
+    zoom.set_ylim(zoom_floor - 0.002, 1.0015)
+    zoom.set_title(f"zoom: P >= {zoom_floor:g}, ignition margins labelled", fontsize=9)
     ax.set_ylabel("P(Vk <= 2 m/s), x3 (higher is better)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    ax.set_title(title, fontsize=10)
+    zoom.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, path)
