@@ -143,21 +143,19 @@ def teacher_for(
     ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier.
     ``switch_margin`` (the two-phase switch, :func:`baselines.common.two_phase_flow`) and
     ``ignition_margin``: the teacher's, in place of its own (None: its own)."""
-    from baselines import CLASSICAL
+    from baselines import classical
     from softland_env import env_params
 
     params = env_params(env_id)
     if teacher == "auto":
         hard = params.measured or params.ignition_delay > 0 or params.engine_time_constant > 0
         teacher = "filtered-guidance" if hard else "guidance"
-    if teacher not in CLASSICAL:
-        raise ValueError(f"teacher must be 'auto' or one of {sorted(CLASSICAL)}, got {teacher!r}")
     kwargs = {
         k: v
         for k, v in (("switch_margin", switch_margin), ("ignition_margin", ignition_margin))
         if v is not None
     }
-    return CLASSICAL[teacher](params, **kwargs)
+    return classical(teacher, params, **kwargs)
 
 
 class _DaggerRecorder:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +45,19 @@ def flow_to_action(flow: np.ndarray, lit: np.ndarray, stage: EnvParams) -> np.nd
     span = stage.max_flow - stage.min_flow
     a = np.clip((np.asarray(flow, dtype=np.float64) - stage.min_flow) / span, 1e-6, 1.0)
     return np.where(lit, a, -1.0)
+
+
+def check_tuning(
+    name: str, value: float, low: float, high: float = math.inf, low_open: bool = False
+) -> float:
+    """``value`` as a float, or ``ValueError`` naming ``name`` unless it is a finite real number
+    in ``[low, high]`` (``(low, high]`` with ``low_open``): the controllers' tuning check."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        where = f"{'(' if low_open else '['}{low:g}, {high:g}{']' if math.isfinite(high) else ')'}"
+        raise ValueError(f"{name} must be a finite number in {where}, got {value!r}")
+    return float(value)
 
 
 def two_phase_flow(

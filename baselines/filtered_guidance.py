@@ -63,7 +63,6 @@ The tuning parameters are set from the VALIDATION scenario set, never the test s
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
@@ -71,6 +70,7 @@ from baselines.common import (
     BaselinePolicy,
     Measurements,
     air_density,
+    check_tuning,
     flow_to_action,
     two_phase_flow,
 )
@@ -113,17 +113,6 @@ _TRACKING = 12  # 1 once the two-phase burn's second phase began
 _HISTORY = 13  # flow, then fuel burned, of the last sensor_delay_cycles observations, newest first
 
 
-def _check(
-    name: str, value: float, low: float, high: float = math.inf, low_open: bool = False
-) -> float:
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > low if low_open else value >= low) and value <= high
-    if not ok:
-        where = f"{'(' if low_open else '['}{low:g}, {high:g}{']' if math.isfinite(high) else ')'}"
-        raise ValueError(f"{name} must be a finite number in {where}, got {value!r}")
-    return float(value)
-
-
 class FilteredGuidancePolicy(BaselinePolicy):
     """Kalman-filtered constant-deceleration guidance that anticipates the engine's nominal delay
     and lag (see the module docstring)."""
@@ -139,13 +128,13 @@ class FilteredGuidancePolicy(BaselinePolicy):
                 f"unknown tuning parameter(s) {unknown}; known: {sorted(DEFAULT_TUNING)}"
             )
         t = {**DEFAULT_TUNING, **tuning}
-        self.ignition_margin = _check("ignition_margin", t["ignition_margin"], 0.0, 1.0, True)
-        self.onset_margin = _check("onset_margin", t["onset_margin"], 0.0)
-        self.touchdown_speed = _check("touchdown_speed", t["touchdown_speed"], 0.0, 10.0)
-        self.aim_sigmas = _check("aim_sigmas", t["aim_sigmas"], 0.0, 10.0)
-        self.lag_lead = _check("lag_lead", t["lag_lead"], 0.0, 2.0)
-        self.process_noise = _check("process_noise", t["process_noise"], 0.0, low_open=True)
-        self.switch_margin = _check("switch_margin", t["switch_margin"], 0.0, 1.0)
+        self.ignition_margin = check_tuning("ignition_margin", t["ignition_margin"], 0.0, 1.0, True)
+        self.onset_margin = check_tuning("onset_margin", t["onset_margin"], 0.0)
+        self.touchdown_speed = check_tuning("touchdown_speed", t["touchdown_speed"], 0.0, 10.0)
+        self.aim_sigmas = check_tuning("aim_sigmas", t["aim_sigmas"], 0.0, 10.0)
+        self.lag_lead = check_tuning("lag_lead", t["lag_lead"], 0.0, 2.0)
+        self.process_noise = check_tuning("process_noise", t["process_noise"], 0.0, low_open=True)
+        self.switch_margin = check_tuning("switch_margin", t["switch_margin"], 0.0, 1.0)
         s = self.stage
         self.delay_cycles = s.sensor_delay_cycles
         self.memory_size = _HISTORY + 2 * self.delay_cycles

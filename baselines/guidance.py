@@ -33,6 +33,7 @@ from baselines.common import (
     BaselinePolicy,
     Measurements,
     air_density,
+    check_tuning,
     flow_to_action,
     two_phase_flow,
 )
@@ -62,17 +63,8 @@ class GuidancePolicy(BaselinePolicy):
         design deceleration. ``switch_margin`` in [0, 1]: 0 for the one-phase burn, else the
         two-phase burn's switch (see the module docstring)."""
         super().__init__(stage)
-        for name, value, low_open in (
-            ("ignition_margin", ignition_margin, True),
-            ("switch_margin", switch_margin, False),
-        ):
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            ok = ok and (0.0 < value <= 1.0 if low_open else 0.0 <= value <= 1.0)
-            if not ok:
-                where = "(0, 1]" if low_open else "[0, 1]"
-                raise ValueError(f"{name} must be a number in {where}, got {value!r}")
-        self.ignition_margin = float(ignition_margin)
-        self.switch_margin = float(switch_margin)
+        self.ignition_margin = check_tuning("ignition_margin", ignition_margin, 0.0, 1.0, True)
+        self.switch_margin = check_tuning("switch_margin", switch_margin, 0.0, 1.0)
 
     def initial_memory(self, n: int) -> np.ndarray:
         mem = np.zeros((n, self.memory_size))

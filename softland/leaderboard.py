@@ -137,16 +137,6 @@ FRONTIER_CLASSICAL = {
 FRONTIER_MARGINS = (0.85, 0.88, 0.9, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0)
 
 
-def classical_policy(name: str, params: EnvParams, ignition_margin: float) -> Any:
-    """The classical baseline ``name`` (a key of :data:`baselines.CLASSICAL`) with this ignition
-    margin, its other tuning as shipped."""
-    from baselines import CLASSICAL
-
-    if name not in CLASSICAL:
-        raise ValueError(f"classical must be one of {sorted(CLASSICAL)}, got {name!r}")
-    return CLASSICAL[name](params, ignition_margin=ignition_margin)
-
-
 @dataclass
 class Frontier:
     """The classical policies' fuel-versus-safety curves on the validation set, and the other
@@ -190,8 +180,10 @@ def guidance_frontier(
     other ranked policy of ``entries`` on the same scenarios."""
     if isinstance(classical, str):
         classical = (classical,)
+    from baselines import classical as build
+
     for name in classical:
-        classical_policy(name, params, 1.0)  # an unknown name raises here, before any flight
+        build(name, params)  # an unknown name raises here, before any flight
     sets = {
         scale: make_scenarios(
             episodes, split="validation", dispersion_scale=scale, dispersion=dict(params.dispersion)
@@ -222,7 +214,7 @@ def guidance_frontier(
     for name in classical:
         curves[name] = []
         for margin in margins:
-            curves[name].append((margin, *fly(classical_policy(name, params, margin))))
+            curves[name].append((margin, *fly(build(name, params, ignition_margin=margin))))
             if bar is not None:
                 bar.update(1)
     points = []

@@ -203,7 +203,7 @@ def test_imitation_teacher_is_any_classical_guidance() -> None:
     assert two.name == "two-phase-guidance" and two.switch_margin == 0.97
     hard = B.teacher_for("SoftLandingHard-v0", "two-phase-filtered-guidance")
     assert hard.switch_margin > 0 and hard.delay_cycles >= 1
-    with pytest.raises(ValueError, match="teacher must be"):
+    with pytest.raises(ValueError, match="unknown classical policy .lqr."):
         B.teacher_for("SoftLanding-v0", "lqr")
     with pytest.raises(ValueError, match="teacher must be one of"):
         B.ImitateArgs(teacher="bang-bang")
