@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> None:
         for margin in args.margins:
             for switch in args.switch_margins:
                 policy = GuidancePolicy(params, ignition_margin=margin, switch_margin=switch)
-                s = evaluate(policy, scenarios, stage=params, fuel_bound=bound).summary
+                s = evaluate(policy, scenarios, params=params, fuel_bound=bound).summary
                 print(
                     f"| {margin:g} | {switch:g} | x{scale:g} | {100 * s['p_soft_2']:.1f} % | "
                     f"{s['mean']:.3f} | {s['max']:.2f} | {s['fuel_bound_ratio']:.4f} |",

@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
 
 FORK_PROBE = """
 import multiprocessing as mp, numpy as np
-from softland_env.vector import SoftLandingVectorEnv
+from softland_env.vertical import SoftLandingVectorEnv
 def run(q=None):
     env = SoftLandingVectorEnv(4096, parallel=True)
     env.reset(seed=0)

@@ -180,9 +180,9 @@ def reproduce(
         "case3": summarize(c3["landing_speed"], c3["fuel_used"]),
     }
     env = {
-        "case1": evaluate(OpenLoopPolicy(stage), scenarios, stage=stage).summary,
-        "case2": evaluate(LQRPolicy(stage), scenarios, stage=stage).summary,
-        "case3": evaluate(LQRPolicy(stage), no_mass, stage=stage).summary,
+        "case1": evaluate(OpenLoopPolicy(stage), scenarios, params=stage).summary,
+        "case2": evaluate(LQRPolicy(stage), scenarios, params=stage).summary,
+        "case3": evaluate(LQRPolicy(stage), no_mass, params=stage).summary,
     }
     var: dict[str, dict[str, Any]] = {}
     if variants:

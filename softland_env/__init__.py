@@ -1,6 +1,7 @@
-"""softland: a Gymnasium benchmark for the vertical soft landing of a returning first stage.
+"""softland: a Gymnasium benchmark for the landing of a returning first stage.
 
-Importing this package registers ``SoftLanding-v0``::
+Importing this package registers every env family's ids (:mod:`softland_env.family`):
+``SoftLanding-v0`` and ``SoftLandingHard-v0`` (the vertical family)::
 
     import gymnasium as gym
     import softland_env
@@ -10,58 +11,38 @@ Importing this package registers ``SoftLanding-v0``::
 
 from __future__ import annotations
 
-from gymnasium.envs.registration import register, registry
-
-from softland_env.config import (
-    SCENARIO_KEYS,
-    STUDY_DISPERSION,
-    sample_scenarios,
-    validate_scenario,
+from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, sample_scenarios, validate_scenario
+from softland_env.family import (
+    FAMILIES,
+    EnvFamily,
+    env_ids,
+    env_params,
+    family_of_id,
+    family_of_params,
 )
-from softland_env.env import SOFT_LANDING_SPEED, SoftLandingEnv
 from softland_env.params import HARD_PARAMS, EnvParams
+from softland_env.vertical import ENV_ID, HARD_ENV_ID, VERTICAL, SoftLandingEnv
 
-#: The older name of :class:`EnvParams` (the same class).
-StageParameters = EnvParams
+__version__ = "0.5.0"
 
-__version__ = "0.4.0"
-
-ENV_ID = "SoftLanding-v0"
-HARD_ENV_ID = "SoftLandingHard-v0"
-#: Every registered env id, and its settings.
-ENV_IDS = (ENV_ID, HARD_ENV_ID)
-ENV_PARAMS = {ENV_ID: EnvParams(), HARD_ENV_ID: HARD_PARAMS}
-
-for _env_id in ENV_IDS:
-    if _env_id not in registry:
-        register(
-            id=_env_id,
-            entry_point="softland_env.env:SoftLandingEnv",
-            vector_entry_point="softland_env.vector:SoftLandingVectorEnv",
-            kwargs={} if _env_id == ENV_ID else {"params": HARD_PARAMS},
-        )
-
-
-def env_params(env_id: str) -> EnvParams:
-    """The settings of a registered env id; ``ValueError`` listing the ids for an unknown one."""
-    try:
-        return ENV_PARAMS[env_id]
-    except KeyError:
-        raise ValueError(f"unknown env id {env_id!r}; known: {list(ENV_IDS)}") from None
-
+#: Every registered env id, family by family.
+ENV_IDS = env_ids()
 
 __all__ = [
     "ENV_ID",
     "ENV_IDS",
+    "FAMILIES",
     "HARD_ENV_ID",
     "HARD_PARAMS",
-    "env_params",
     "SCENARIO_KEYS",
-    "SOFT_LANDING_SPEED",
     "STUDY_DISPERSION",
+    "VERTICAL",
+    "EnvFamily",
     "EnvParams",
     "SoftLandingEnv",
-    "EnvParams",
+    "env_params",
+    "family_of_id",
+    "family_of_params",
     "sample_scenarios",
     "validate_scenario",
 ]

@@ -1,11 +1,11 @@
-"""N SoftLanding episodes as row arrays: the one batched stepper under every batched front end.
+"""N episodes of one env family as row arrays: the one batched stepper under every batched front end.
 
-:class:`StageBatch` holds the state rows, each env's own random generator and scenario, resets,
-the one action check and the one place that writes end-of-episode records. The Gymnasium vector
-env (:mod:`softland_env.vector`), the SB3 VecEnv (:mod:`softland_env.sb3_vec`) and the Monte Carlo
-harness (:mod:`softland_env.harness`, with an active mask) are thin front ends over it. Each
-cycle is one call of :func:`softland_env.transition.step_rows` (or its threaded copy, chosen once
-at construction) over all rows.
+:class:`EnvBatch` holds the state rows, each env's own random generator and scenario, resets,
+the one action check and the end-of-episode records, all as the env's family declares them
+(:mod:`softland_env.family`). The Gymnasium vector env (:mod:`softland_env.vector`), the SB3 VecEnv
+(:mod:`softland_env.sb3_vec`) and the Monte Carlo harness (:mod:`softland_env.harness`, with an
+active mask) are thin front ends over it. Each cycle is one call of the family's compiled
+``step_rows`` (or its threaded copy, chosen once at construction) over all rows.
 """
 
 from __future__ import annotations
@@ -20,20 +20,10 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from softland_env import transition as tr
-from softland_env.config import (
-    N_SCENARIO,
-    SCENARIO_KEYS,
-    STUDY_KEYS,
-    TRUNCATION_SIGMAS,
-    as_scenario_array,
-    complete_truncated,
-    validate_dispersion,
-    validate_scenario,
-)
-from softland_env.params import EnvParams, make_params
-from softland_env.physics import HAVE_NUMBA, njit
-from softland_env.spaces import METADATA, action_space, check_render_mode, observation_space
+from softland_env._jit import HAVE_NUMBA, njit
+from softland_env.config import TRUNCATION_SIGMAS, complete_truncated
+from softland_env.family import EnvFamily, family_of_params, resolve
+from softland_env.spaces import METADATA, check_render_mode
 
 #: Per-env attributes that may be changed while running; both are read at the next reset / episode
 #: end, as on the single env (``sigma``: effective sigma per variable; ``soft_landing_speed``
@@ -43,7 +33,6 @@ SETTABLE_ATTRIBUTES = ("sigma", "soft_landing_speed")
 #: Attributes of the env's settings that are the same for every env of a batch.
 SHARED_ATTRIBUTES = (
     "params",
-    "stage",
     "max_ignitions",
     "max_time",
     "metadata",
@@ -62,9 +51,6 @@ READABLE_ATTRIBUTES = (
 #: with more than one thread); below it, the serial kernel. On 2 idle cores the threaded kernel
 #: takes ~0.4x the serial time at N = 4096. The choice is made once, at construction.
 PARALLEL_MIN_ENVS = 1024
-
-#: A scenario dict's values in SCENARIO_KEYS order, as a tuple.
-_scenario_values = operator.itemgetter(*SCENARIO_KEYS)
 
 
 def use_parallel(num_envs: int) -> bool:
@@ -108,8 +94,9 @@ def seed_list(seed: int | Sequence[int | None] | None, num_envs: int) -> list[in
 # -- the one action check ------------------------------------------------------------------------
 
 
-def check_action_value(action: Any, num: int | None = None) -> np.ndarray:
-    """Actions as a float64 array of shape ``(num,)`` (``()``-shaped for one env), finite.
+def check_action_value(action: Any, num: int | None = None, dim: int = 1) -> np.ndarray:
+    """Actions as a float64 array, finite: for one env ``()``-shaped (``dim`` 1) or ``(dim,)``;
+    for ``num`` envs ``(num,)`` (``dim`` 1) or ``(num, dim)``.
 
     Raises ``ValueError`` for a wrong shape or a NaN/infinite value, before anything is changed.
     Values beyond [-1, 1] are accepted: the kernel clips them (``a > 1`` is full throttle, any
@@ -120,16 +107,21 @@ def check_action_value(action: Any, num: int | None = None) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"action must be numeric, got {action!r}") from None
     if num is None:
-        if arr.size != 1 or arr.ndim > 1:
-            raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
-        arr = arr.reshape(())
-    else:
+        if dim == 1:
+            if arr.size != 1 or arr.ndim > 1:
+                raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
+            arr = arr.reshape(())
+        elif arr.shape != (dim,):
+            raise ValueError(f"action must have shape ({dim},), got shape {arr.shape}")
+    elif dim == 1:
         if arr.shape not in ((num,), (num, 1)):
             raise ValueError(f"actions must have shape ({num}, 1), got shape {arr.shape}")
         arr = arr.reshape(num)
+    elif arr.shape != (num, dim):
+        raise ValueError(f"actions must have shape ({num}, {dim}), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"action must be finite, got {action!r}")
-    return arr
+    return arr if arr.ndim < 2 else np.ascontiguousarray(arr)
 
 
 @njit
@@ -147,111 +139,49 @@ _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 def checked_actions(
-    actions: Any, num_envs: int, active: np.ndarray | None = None, source: str | None = None
+    actions: Any,
+    num_envs: int,
+    active: np.ndarray | None = None,
+    source: str | None = None,
+    dim: int = 1,
 ) -> np.ndarray:
     """:func:`check_action_value` for N actions, in one compiled pass for float arrays.
 
-    With ``active``, only those rows' values must be finite (the others are never applied, and a
-    policy may leave them NaN); they are set to 0 in the returned copy. ``source`` names who gave
-    the actions in the error messages (the harness says "policy").
+    Returns (N,) float64 for ``dim`` 1, else (N, dim). With ``active``, only those rows' values
+    must be finite (the others are never applied, and a policy may leave them NaN); they are set
+    to 0 in the returned copy. ``source`` names who gave the actions in the error messages (the
+    harness says "policy").
     """
+    shape = (num_envs,) if dim == 1 else (num_envs, dim)
     if (
         active is None
         and type(actions) is np.ndarray
         and actions.dtype in _FLOAT_DTYPES
-        and (actions.shape == (num_envs,) or actions.shape == (num_envs, 1))
+        and (actions.shape == shape or actions.shape == (num_envs, 1))
+        and actions.size == num_envs * dim
     ):
-        out = np.empty(num_envs, dtype=np.float64)
-        if _copy_finite(actions.reshape(num_envs), out):
+        out = np.empty(shape, dtype=np.float64)
+        if _copy_finite(actions.reshape(-1), out.reshape(-1)):
             return out
     if active is None and source is None:
-        return check_action_value(actions, num_envs)
+        return check_action_value(actions, num_envs, dim)
     who = source or "caller"
     try:
         arr = np.asarray(actions, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{who} returned non-numeric actions: {actions!r}") from None
-    if arr.shape not in ((num_envs,), (num_envs, 1)):
+    accepted = ((num_envs,), (num_envs, 1)) if dim == 1 else ((num_envs, dim),)
+    if arr.shape not in accepted:
         raise ValueError(
             f"{who} returned actions of shape {arr.shape} for {num_envs} observations; "
-            f"expected ({num_envs}, 1) or ({num_envs},)"
+            f"expected {' or '.join(str(a) for a in accepted)}"
         )
-    arr = arr.reshape(num_envs)
+    arr = arr.reshape(shape)
     if active is not None:
-        arr = np.where(active, arr, 0.0)
+        arr = np.where(active if dim == 1 else active[:, None], arr, 0.0)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{who} returned a NaN or infinite action")
-    return arr
-
-
-# -- the one place that writes end-of-episode records ----------------------------------------------
-
-#: The record keys by dtype, and the state columns the float ones come from.
-RECORD_FLOAT_KEYS = (
-    "landing_speed",
-    "fuel_used",
-    "touchdown_time",
-    "stop_altitude",
-    "ignition_altitude",
-    "burn_time",
-)
-RECORD_BOOL_KEYS = ("is_success", "engine_stopped_above_ground")
-_RECORD_STATE_COLUMNS = np.array(
-    [
-        tr.S_LANDING_SPEED,
-        tr.S_FUEL_USED,
-        tr.S_TIME,
-        tr.S_STOP_ALTITUDE,
-        tr.S_IGNITION_ALTITUDE,
-        tr.S_BURN_TIME,
-    ]
-)
-
-
-def record_blocks(
-    state: np.ndarray, soft_landing_speed: np.ndarray | float
-) -> tuple[np.ndarray, np.ndarray]:
-    """End-of-episode records of state rows (m, N_STATE) as two blocks.
-
-    ``floats`` (6, m) in :data:`RECORD_FLOAT_KEYS` order: ``landing_speed`` [m/s] and
-    ``touchdown_time`` [s] (NaN if not landed), ``fuel_used`` [kg], ``stop_altitude`` [m] (where the
-    speed reached 0 with the engine on; NaN if never), ``ignition_altitude`` [m] (NaN if never lit),
-    ``burn_time`` [s]; ``flags`` (2, m) in :data:`RECORD_BOOL_KEYS` order: ``is_success`` (landed at
-    or below ``soft_landing_speed``) and ``engine_stopped_above_ground``.
-    """
-    floats = state[:, _RECORD_STATE_COLUMNS].T.copy()
-    speed, stop, ignition = floats[0], floats[3], floats[4]
-    landed = speed >= 0.0
-    flags = np.empty((2, state.shape[0]), dtype=np.bool_)
-    np.logical_and(landed, speed <= soft_landing_speed, out=flags[0])
-    np.greater(stop, 0.0, out=flags[1])
-    not_landed = ~landed
-    floats[0, not_landed] = np.nan
-    floats[2, not_landed] = np.nan
-    floats[3, stop < 0.0] = np.nan
-    floats[4, ignition < 0.0] = np.nan
-    return floats, flags
-
-
-def episode_records(
-    state: np.ndarray, soft_landing_speed: np.ndarray | float
-) -> dict[str, np.ndarray]:
-    """:func:`record_blocks` as a dict of arrays, one entry per row."""
-    floats, flags = record_blocks(state, soft_landing_speed)
-    out = dict(zip(RECORD_FLOAT_KEYS, floats, strict=True))
-    out.update(zip(RECORD_BOOL_KEYS, flags, strict=True))
-    return out
-
-
-def episode_record(
-    state: np.ndarray, scenario: Mapping[str, float], soft_landing_speed: float
-) -> dict[str, Any]:
-    """The ``info`` of an episode's last step, from its final state row (plain Python values)."""
-    floats, flags = record_blocks(state.reshape(1, -1), soft_landing_speed)
-    out: dict[str, Any] = {k: float(v[0]) for k, v in zip(RECORD_FLOAT_KEYS, floats, strict=True)}
-    out.update({k: bool(v[0]) for k, v in zip(RECORD_BOOL_KEYS, flags, strict=True)})
-    out["scenario"] = dict(scenario)
-    return out
+    return np.ascontiguousarray(arr)
 
 
 #: Sensor-noise keys are integers below this (exact in a float64 state column).
@@ -264,41 +194,60 @@ def draw_noise_key(rng: np.random.Generator) -> int:
 
 
 def initial_rows(
+    family: EnvFamily,
     cfg: np.ndarray,
     scenario: Mapping[str, float],
     state: np.ndarray,
-    params: np.ndarray,
+    physical: np.ndarray,
     noise_key: int = 0,
 ) -> None:
-    """Fill one state row and one physical-values row for the start of an episode, in place.
-
-    Through :func:`softland_env.transition.reset_rows_batch`, as every batch starts its episodes.
-    """
-    s = validate_scenario(scenario)
-    values = np.array([_scenario_values(s)], dtype=np.float64)
-    tr.reset_rows_batch(
+    """Fill one state row and one physical-values row for the start of an episode, in place,
+    through the family's ``reset_rows_batch``, as every batch starts its episodes."""
+    s = family.validate_scenario(scenario)
+    values = np.array([[s[k] for k in family.scenario_keys]], dtype=np.float64)
+    family.kernels.reset_rows_batch(
         np.zeros(1, dtype=np.int64),
         values,
         np.zeros(1, dtype=np.bool_),
         np.array([float(noise_key)]),
-        np.zeros((1, N_SCENARIO)),
+        np.zeros((1, family.n_scenario)),
         cfg,
         state.reshape(1, -1),
-        params.reshape(1, -1),
-        np.empty((1, N_SCENARIO)),
+        physical.reshape(1, -1),
+        np.empty((1, family.n_scenario)),
     )
 
 
-class StageBatch:
-    """N independent SoftLanding episodes held as row arrays.
+def episode_record(
+    family: EnvFamily,
+    params: Any,
+    state: np.ndarray,
+    scenario: Mapping[str, float],
+    soft_landing_speed: float,
+) -> dict[str, Any]:
+    """The ``info`` of an episode's last step, from its final state row (plain Python values)."""
+    floats, flags = family.record_blocks(state.reshape(1, -1), params, soft_landing_speed)
+    out: dict[str, Any] = {
+        k: float(v[0]) for k, v in zip(family.record_float_keys, floats, strict=True)
+    }
+    out.update({k: bool(v[0]) for k, v in zip(family.record_bool_keys, flags, strict=True)})
+    out["scenario"] = dict(scenario)
+    return out
+
+
+class EnvBatch:
+    """N independent episodes of one env family held as row arrays.
 
     Parameters
     ----------
     num_envs:
         N, the number of envs (rows).
     params:
-        the settings (:class:`~softland_env.params.EnvParams`); keyword ``settings`` build or
-        override one (the env's keyword arguments, validated the same way).
+        the settings: an instance of a family's settings class (``EnvParams`` for the vertical
+        family), which picks the family; keyword ``settings`` build or override one (the env's
+        keyword arguments, validated the same way).
+    family:
+        the env family, when ``params`` is None or a mapping (default: the vertical family).
     parallel:
         step the rows over numba's threads (``True``), in one thread (``False``), or pick by N
         (``None``: threads from :data:`PARALLEL_MIN_ENVS` envs on, see :func:`use_parallel`). Chosen
@@ -310,8 +259,9 @@ class StageBatch:
     def __init__(
         self,
         num_envs: int,
-        params: EnvParams | None = None,
+        params: Any = None,
         *,
+        family: EnvFamily | None = None,
         parallel: bool | None = None,
         render_mode: str | None = None,
         **settings: Any,
@@ -322,29 +272,42 @@ class StageBatch:
             raise ValueError(f"parallel must be True, False or None, got {parallel!r}")
         n = int(num_envs)
         self.num_envs: int = n
-        self.params: EnvParams = make_params(params, **settings)
+        if family is None:
+            family = (
+                resolve(params=params)[0]
+                if params is None or isinstance(params, Mapping)
+                else family_of_params(params)
+            )
+        #: The env family (its kernels, spaces, scenario keys and records).
+        self.family: EnvFamily = family
+        self.params: Any = family.make_params(params, **settings)
         self.render_mode: str | None = check_render_mode(render_mode)
         #: Whether :meth:`step` shares the rows out over numba's threads (same results either way).
         self.parallel: bool = bool(parallel) if parallel is not None else use_parallel(n)
-        self._step_kernel: Any = tr.step_rows_parallel if self.parallel else tr.step_rows
-        self.observation_space: spaces.Box = observation_space(self.params.measured)
-        self.action_space: spaces.Box = action_space()
+        kernels = family.kernels
+        self._reset_kernel: Any = kernels.reset_rows_batch
+        self._observe_batch: Any = kernels.observe_batch
+        self._observe_rows: Any = kernels.observe_rows
+        self._step_kernel: Any = kernels.step_rows_parallel if self.parallel else kernels.step_rows
+        self.observation_space: spaces.Box = family.observation_space(self.params)
+        self.action_space: spaces.Box = family.action_space(self.params)
         self.metadata: dict[str, Any] = METADATA
         self.cfg: np.ndarray = self.params.kernel_vector()
         self.state: np.ndarray = np.zeros(
-            (n, tr.state_width(self.params.sensor_delay_cycles)), dtype=np.float64
+            (n, family.state_width(self.params)), dtype=np.float64
         )
         #: Whether each episode draws a sensor-noise key (after its scenario, from its generator).
         self.noisy: bool = self.params.noisy
-        #: Each env's physical values (``transition.P_*`` columns).
-        self.physical: np.ndarray = np.zeros((n, tr.N_PARAMS), dtype=np.float64)
-        #: Each env's scenario: relative deviations in SCENARIO_KEYS order.
-        self.scenarios: np.ndarray = np.zeros((n, len(SCENARIO_KEYS)), dtype=np.float64)
+        #: Each env's physical values (the family's ``P_*`` columns).
+        self.physical: np.ndarray = np.zeros((n, family.n_physical), dtype=np.float64)
+        #: Each env's scenario, in the family's ``scenario_keys`` order.
+        self.scenarios: np.ndarray = np.zeros((n, family.n_scenario), dtype=np.float64)
+        self._scenario_values: Any = operator.itemgetter(*family.scenario_keys)
         sigma = self.params.sigma
         self.sigma: list[dict[str, float]] = [dict(sigma) for _ in range(n)]
-        # The same sigmas as rows (SCENARIO_KEYS order) and how many normals a draw takes.
+        # The same sigmas as rows (scenario_keys order) and how many normals a draw takes.
         self._sigma_rows: np.ndarray = np.tile(
-            np.array(_scenario_values(sigma), dtype=np.float64), (n, 1)
+            np.array(self._scenario_values(sigma), dtype=np.float64), (n, 1)
         )
         self._draw_counts: list[int] = [int(np.count_nonzero(self._sigma_rows[0]))] * n
         self.soft_landing_speed: np.ndarray = np.full(
@@ -355,11 +318,6 @@ class StageBatch:
         self.initialized: np.ndarray = np.zeros(n, dtype=np.bool_)
         self._every_row: np.ndarray = np.zeros(0, dtype=np.bool_)  # an empty mask: step every row
         self._renderer: Any = None
-
-    @property
-    def stage(self) -> EnvParams:
-        """The settings (the older name)."""
-        return self.params
 
     @property
     def max_ignitions(self) -> int:
@@ -382,7 +340,7 @@ class StageBatch:
     ) -> None:
         """Advance the rows by one cycle (``dt`` = 0.04 s); outputs are written in place.
 
-        ``actions``: float64 of shape (N,), already checked (:func:`checked_actions`). ``active``:
+        ``actions``: float64 of shape (N,) (or (N, A)), already checked (:func:`checked_actions`). ``active``:
         a bool mask of the rows to step (default all); the others, and their outputs, are untouched.
         """
         self._step_kernel(
@@ -405,7 +363,7 @@ class StageBatch:
         Fresh each call (``np.empty`` costs ~nothing), so callers may keep them.
         """
         n = self.num_envs
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
+        obs = np.empty((n, self.family.n_obs), dtype=np.float32)
         rewards = np.empty(n, dtype=np.float64)
         terminated = np.empty(n, dtype=np.bool_)
         truncated = np.empty(n, dtype=np.bool_)
@@ -426,7 +384,7 @@ class StageBatch:
         seeds: Sequence[int | None] | None = None,
         scenarios: Sequence[Mapping[str, float] | None] | None = None,
     ) -> None:
-        """Start a new episode in each row of ``indices``, as ``SoftLandingEnv.reset`` does.
+        """Start a new episode in each row of ``indices``, as ``LandingEnv.reset`` does.
 
         ``seeds[k]`` (if given and not None) reseeds env ``indices[k]`` first; ``scenarios[k]`` (if
         given and not None) replays that scenario, else one is drawn from the env's generator by
@@ -442,13 +400,14 @@ class StageBatch:
         if scenarios is not None:
             if len(scenarios) != count:
                 raise ValueError(f"expected {count} scenarios, got {len(scenarios)}")
-            fixed = [None if s is None else validate_scenario(s) for s in scenarios]
+            check = self.family.validate_scenario
+            fixed = [None if s is None else check(s) for s in scenarios]
         new_rngs: list[tuple[np.random.Generator, int] | None] | None = None
         if seeds is not None:
             if len(seeds) != count:
                 raise ValueError(f"expected {count} seeds, got {len(seeds)}")
             new_rngs = [None if s is None else seeding.np_random(int(s)) for s in seeds]
-        values = np.zeros((count, len(SCENARIO_KEYS)), dtype=np.float64)
+        values = np.zeros((count, self.family.n_scenario), dtype=np.float64)
         drawn = np.ones(count, dtype=np.bool_)
         keys = np.zeros(count, dtype=np.float64)
         rngs, draw_counts, noisy = self.rngs, self._draw_counts, self.noisy
@@ -461,7 +420,7 @@ class StageBatch:
                 rng = self.rng(i)
             scenario = fixed[k] if fixed is not None else None
             if scenario is not None:
-                values[k] = _scenario_values(scenario)
+                values[k] = self._scenario_values(scenario)
                 drawn[k] = False
             else:
                 m = draw_counts[i]
@@ -487,12 +446,15 @@ class StageBatch:
     def reset_scenarios(
         self, scenarios: np.ndarray, noise_seeds: Sequence[int] | None = None
     ) -> None:
-        """Start every row on the given scenarios, an (N, 7) or (N, 5) array of deviations (the
-        harness). With noisy sensors, row ``i``'s noise key is what a single env reset with
-        ``seed=noise_seeds[i]`` and this scenario draws, so both fly the same noise."""
-        rows = np.ascontiguousarray(as_scenario_array(scenarios))
-        if rows.shape != (self.num_envs, len(SCENARIO_KEYS)):
-            raise ValueError(f"scenarios must have shape ({self.num_envs}, {len(SCENARIO_KEYS)})")
+        """Start every row on the given scenarios, an (N, K) array in the family's scenario_keys
+        order (the harness; the family's ``check_scenario_array`` accepts it). With per-episode
+        noise, row ``i``'s noise key is what a single env reset with ``seed=noise_seeds[i]`` and
+        this scenario draws, so both fly the same noise."""
+        rows = np.ascontiguousarray(self.family.check_scenario_array(scenarios))
+        if rows.shape != (self.num_envs, self.family.n_scenario):
+            raise ValueError(
+                f"scenarios must have shape ({self.num_envs}, {self.family.n_scenario})"
+            )
         keys = np.zeros(self.num_envs, dtype=np.float64)
         if self.noisy:
             if noise_seeds is None or len(noise_seeds) != self.num_envs:
@@ -504,7 +466,7 @@ class StageBatch:
     def _fill(
         self, indices: np.ndarray, values: np.ndarray, drawn: np.ndarray, keys: np.ndarray
     ) -> None:
-        tr.reset_rows_batch(
+        self._reset_kernel(
             indices,
             values,
             drawn,
@@ -518,32 +480,44 @@ class StageBatch:
         self.initialized[indices] = True
 
     def observe(self, obs: np.ndarray, indices: Sequence[int] | np.ndarray | None = None) -> None:
-        """Write the observations of ``indices`` (all rows if None) into ``obs`` (N, 7) float32."""
+        """Write the observations of ``indices`` (all rows if None) into ``obs`` (N, n_obs)."""
         if indices is None:
-            tr.observe_batch(self.state, self.cfg, obs)
+            self._observe_batch(self.state, self.cfg, obs)
         else:
-            tr.observe_rows(self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs)
+            self._observe_rows(
+                self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs
+            )
 
     # -- records -------------------------------------------------------------------------------
 
     def scenario_dict(self, i: int | np.integer) -> dict[str, float]:
-        """Env ``i``'s scenario as ``SoftLandingEnv.scenario`` holds it."""
-        row = self.scenarios[i]
-        return {key: float(row[k]) for k, key in enumerate(SCENARIO_KEYS)}
+        """Env ``i``'s scenario as ``LandingEnv.scenario`` holds it."""
+        return self.family.scenario_dict(self.scenarios[i])
+
+    def record_blocks(self, indices: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """End-of-episode records of ``indices`` (all rows if None) as the family's two blocks,
+        floats and flags (``family.record_float_keys``, ``family.record_bool_keys``)."""
+        if indices is None:
+            return self.family.record_blocks(self.state, self.params, self.soft_landing_speed)
+        return self.family.record_blocks(
+            self.state[indices], self.params, self.soft_landing_speed[indices]
+        )
 
     def records(self, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """End-of-episode records of ``indices`` (all rows if None): :func:`episode_records`."""
-        if indices is None:
-            return episode_records(self.state, self.soft_landing_speed)
-        return episode_records(self.state[indices], self.soft_landing_speed[indices])
-
-    def record_blocks(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return record_blocks(self.state[indices], self.soft_landing_speed[indices])
+        """End-of-episode records of ``indices`` (all rows if None), a dict of arrays."""
+        floats, flags = self.record_blocks(indices)
+        out = dict(zip(self.family.record_float_keys, floats, strict=True))
+        out.update(zip(self.family.record_bool_keys, flags, strict=True))
+        return out
 
     def episode_record(self, i: int | np.integer) -> dict[str, Any]:
         """Env ``i``'s end-of-episode info, exactly the single env's."""
         return episode_record(
-            self.state[i], self.scenario_dict(i), float(self.soft_landing_speed[i])
+            self.family,
+            self.params,
+            self.state[i],
+            self.scenario_dict(i),
+            float(self.soft_landing_speed[i]),
         )
 
     # -- per-env attributes (for get_attr / set_attr style access) --------------------------------
@@ -568,7 +542,7 @@ class StageBatch:
         if name in SHARED_ATTRIBUTES:
             return getattr(self, name)
         raise AttributeError(
-            f"SoftLanding batch has no per-env attribute {name!r}; "
+            f"{self.family.name} batch has no per-env attribute {name!r}; "
             f"supported: {list(READABLE_ATTRIBUTES)}"
         )
 
@@ -579,13 +553,14 @@ class StageBatch:
         [m/s] at its next episode end.
         """
         if name == "sigma":
-            if not isinstance(value, Mapping) or not set(STUDY_KEYS) <= set(value):
-                raise ValueError(
-                    f"sigma must be a mapping of all of {list(STUDY_KEYS)} (and optionally "
-                    f"{list(SCENARIO_KEYS[len(STUDY_KEYS) :])}, else 0)"
-                )
-            self.sigma[i] = validate_dispersion({**dict.fromkeys(SCENARIO_KEYS, 0.0), **value}, 1.0)
-            self._sigma_rows[i] = _scenario_values(self.sigma[i])
+            keys = self.family.scenario_keys
+            if not isinstance(value, Mapping):
+                raise ValueError(f"sigma must be a mapping of sigmas of {list(keys)} (missing: 0)")
+            # validated as the settings validate a dispersion (unknown keys, bad values raise)
+            self.sigma[i] = self.params.replace(
+                dispersion={**dict.fromkeys(keys, 0.0), **value}, dispersion_scale=1.0
+            ).sigma
+            self._sigma_rows[i] = self._scenario_values(self.sigma[i])
             self._draw_counts[i] = int(np.count_nonzero(self._sigma_rows[i]))
         elif name == "soft_landing_speed":
             value = float(value)
@@ -596,17 +571,17 @@ class StageBatch:
             self.soft_landing_speed[i] = value
         else:
             raise AttributeError(
-                f"cannot set {name!r} on a SoftLanding batch; settable: {list(SETTABLE_ATTRIBUTES)}"
+                f"cannot set {name!r} on a {self.family.name} batch; settable: {list(SETTABLE_ATTRIBUTES)}"
             )
 
     # -- rendering -----------------------------------------------------------------------------
 
     def render(self, i: int = 0) -> np.ndarray | None:
         """Draw env ``i`` (an RGB array (480, 360, 3) uint8, or None in ``"human"`` mode)."""
-        from softland_env.render import Renderer
-
         if self._renderer is None:
-            self._renderer = Renderer(self.params, human=self.render_mode == "human")
+            if self.family.renderer is None:
+                raise NotImplementedError(f"the {self.family.name} family has no renderer")
+            self._renderer = self.family.renderer(self.params, self.render_mode == "human")
         return self._renderer.draw(self.state[i], self.cfg)
 
     def close(self) -> None:
@@ -618,17 +593,13 @@ class StageBatch:
 __all__ = [
     "PARALLEL_MIN_ENVS",
     "READABLE_ATTRIBUTES",
-    "RECORD_BOOL_KEYS",
-    "RECORD_FLOAT_KEYS",
     "SETTABLE_ATTRIBUTES",
     "SHARED_ATTRIBUTES",
-    "StageBatch",
+    "EnvBatch",
     "check_action_value",
     "checked_actions",
     "episode_record",
-    "episode_records",
     "initial_rows",
-    "record_blocks",
     "seed_list",
     "use_parallel",
 ]

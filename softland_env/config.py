@@ -9,7 +9,7 @@ physical values of one episode; the settings themselves live in :mod:`softland_e
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import overload
 
 import numpy as np
@@ -125,32 +125,39 @@ def complete_truncated(rng: np.random.Generator, out: np.ndarray) -> None:
 
 @overload
 def sample_scenarios(
-    rng: np.random.Generator, sigma: Mapping[str, float], n: None = None
+    rng: np.random.Generator,
+    sigma: Mapping[str, float],
+    n: None = None,
+    keys: Sequence[str] = SCENARIO_KEYS,
 ) -> dict[str, float]: ...
 
 
 @overload
 def sample_scenarios(
-    rng: np.random.Generator, sigma: Mapping[str, float], n: int
+    rng: np.random.Generator, sigma: Mapping[str, float], n: int, keys: Sequence[str] = ...
 ) -> list[dict[str, float]]: ...
 
 
 def sample_scenarios(
-    rng: np.random.Generator, sigma: Mapping[str, float], n: int | None = None
+    rng: np.random.Generator,
+    sigma: Mapping[str, float],
+    n: int | None = None,
+    keys: Sequence[str] = SCENARIO_KEYS,
 ) -> dict[str, float] | list[dict[str, float]]:
     """Draw scenarios: independent normals, truncated at +-4 sigma by redrawing.
 
     With ``n=None`` one scenario dict is returned, else a list of ``n``. The draws for one scenario
     are made variable by variable in :data:`SCENARIO_KEYS` order (variables with sigma 0 draw
     nothing and are exactly 0), so a list of ``n`` equals ``n`` single draws from the same
-    generator.
+    generator. ``keys``: the scenario variables, in draw order (another family's).
     """
     count = 1 if n is None else int(n)
-    keys = [k for k in SCENARIO_KEYS if sigma[k] != 0.0]
+    all_keys = tuple(keys)
+    keys = [k for k in all_keys if sigma[k] != 0.0]
     z = truncated_normals(rng, count * len(keys)).reshape(count, len(keys))
     out = []
     for row in z:
-        scenario = dict.fromkeys(SCENARIO_KEYS, 0.0)
+        scenario = dict.fromkeys(all_keys, 0.0)
         for j, key in enumerate(keys):
             scenario[key] = float(row[j] * sigma[key])
         out.append(scenario)

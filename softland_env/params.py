@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, validate_dispersion
+from softland_env.config import SCENARIO_KEYS, validate_dispersion
 
 _CHECKS: dict[str, Callable[[Any], bool]] = {
     "positive": lambda x: x > 0,
@@ -288,39 +288,6 @@ HARD_PARAMS = EnvParams(
     dispersion={"ignition_delay": 0.08, "engine_time_constant": 0.08},
 )
 
-#: The study's dispersion, for documentation (the default of :attr:`EnvParams.dispersion`).
-DEFAULT_DISPERSION = dict(STUDY_DISPERSION)
-
-
-def make_params(
-    params: EnvParams | None = None, /, stage: Any = None, **settings: Any
-) -> EnvParams:
-    """An :class:`EnvParams` from one, from keyword settings, or both (settings override).
-
-    ``stage`` is the older way to pass stage settings: an :class:`EnvParams` or a mapping of
-    overrides; it is merged first.
-    """
-    if params is not None and not isinstance(params, EnvParams):
-        if isinstance(params, Mapping):
-            settings = {**dict(params), **settings}
-            params = None
-        else:
-            raise ValueError(
-                f"params must be an EnvParams or a mapping, got {type(params).__name__}"
-            )
-    base = params or EnvParams()
-    if stage is not None:
-        if isinstance(stage, EnvParams):
-            base = stage if params is None else base
-            if params is not None and stage != params:
-                raise ValueError("give either params or stage, not two different settings")
-        elif isinstance(stage, Mapping):
-            settings = {**dict(stage), **settings}
-        else:
-            raise ValueError(f"stage must be an EnvParams or a mapping, got {type(stage).__name__}")
-    return base.replace(**settings) if settings else base
-
-
 __all__ = [
     "DERIVED",
     "EnvParams",
@@ -328,6 +295,5 @@ __all__ = [
     "KERNEL_FIELDS",
     "KERNEL_LAYOUT",
     "N_CFG",
-    "make_params",
     "slot",
 ]

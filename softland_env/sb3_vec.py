@@ -1,8 +1,8 @@
-"""A native Stable-Baselines3 ``VecEnv`` for SoftLanding-v0 (SB3 cannot take a Gymnasium VectorEnv).
+"""A native Stable-Baselines3 ``VecEnv`` for any env family (SB3 cannot take a Gymnasium VectorEnv).
 
-:class:`SoftLandingVecEnv` steps all N stages with one compiled call, like
-:class:`softland_env.vector.SoftLandingVectorEnv`, over the same
-:class:`~softland_env.batch.StageBatch` rows, but with SB3's conventions:
+:class:`SoftLandingVecEnv` steps all N episodes with one compiled call, like
+:class:`softland_env.vector.LandingVectorEnv`, over the same
+:class:`~softland_env.batch.EnvBatch` rows, but with SB3's conventions:
 
 - same-step autoreset: when an env finishes, the returned observation is already the first one of
   its next episode; ``infos[i]["terminal_observation"]`` holds the last one;
@@ -42,13 +42,13 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-from softland_env import transition as tr
-from softland_env.batch import StageBatch, checked_actions
-from softland_env.params import EnvParams
+from softland_env.batch import EnvBatch, checked_actions
+from softland_env.family import EnvFamily
 
 
 class SoftLandingVecEnv(VecEnv):
-    """N SoftLanding-v0 envs as one SB3 ``VecEnv`` (see the module docstring).
+    """N envs of one family as one SB3 ``VecEnv`` (see the module docstring); the family is the
+    one of ``params`` (or ``family``; default: the vertical family, SoftLanding-v0).
 
     Parameters
     ----------
@@ -60,8 +60,8 @@ class SoftLandingVecEnv(VecEnv):
         step the rows over numba's threads (``True``), in one thread (``False``) or pick by N
         (``None``, see :func:`softland_env.batch.use_parallel`); the results are identical.
     params, **settings:
-        the settings (:class:`~softland_env.params.EnvParams` and/or its fields as keywords), as
-        for :class:`softland_env.env.SoftLandingEnv`.
+        the settings (the family's settings class and/or its fields as keywords), as for
+        :class:`softland_env.env.LandingEnv`.
     render_mode:
         ``"rgb_array"`` for ``get_images`` / ``render``, or None.
     """
@@ -71,14 +71,22 @@ class SoftLandingVecEnv(VecEnv):
         num_envs: int = 1,
         seed: int | None = None,
         *,
-        params: EnvParams | None = None,
+        params: Any = None,
+        family: EnvFamily | None = None,
         parallel: bool | None = None,
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        self._batch = StageBatch(
-            num_envs, params, parallel=parallel, render_mode=render_mode, **settings
+        self._batch = EnvBatch(
+            num_envs,
+            params,
+            family=family,
+            parallel=parallel,
+            render_mode=render_mode,
+            **settings,
         )
+        self._action_dim = self._batch.family.action_dim
+        self._n_obs = self._batch.family.n_obs
         n = self._batch.num_envs
         super().__init__(n, self._batch.observation_space, self._batch.action_space)
         self._actions: np.ndarray | None = None
@@ -91,7 +99,7 @@ class SoftLandingVecEnv(VecEnv):
             self.seed(seed)
 
     @property
-    def batch(self) -> StageBatch:
+    def batch(self) -> EnvBatch:
         """The underlying rows (state, scenarios, generators); read-only use, please."""
         return self._batch
 
@@ -118,7 +126,7 @@ class SoftLandingVecEnv(VecEnv):
         self._ep_return[:] = 0.0
         self._ep_length[:] = 0
         self._ready = True
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
+        obs = np.empty((n, self._n_obs), dtype=np.float32)
         self._batch.observe(obs)
         return obs
 
@@ -132,7 +140,7 @@ class SoftLandingVecEnv(VecEnv):
             raise RuntimeError("step() called before reset(): call reset() first")
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        acts = checked_actions(self._actions, self.num_envs)
+        acts = checked_actions(self._actions, self.num_envs, dim=self._action_dim)
         self._actions = None
         n = self.num_envs
         batch = self._batch

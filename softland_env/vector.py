@@ -1,13 +1,13 @@
-"""A native vector env for SoftLanding-v0: N stages stepped by one compiled call.
+"""The native vector env of any env family: N episodes stepped by one compiled call.
 
 ``gymnasium.make_vec("SoftLanding-v0", num_envs=N, vectorization_mode="vector_entry_point")``
-returns :class:`SoftLandingVectorEnv`. It runs the same kernels as the single env
-(:mod:`softland_env.transition`), on N state rows at once, so N single envs seeded ``s .. s+N-1``
-and one vector env seeded ``s`` fly identical episodes, bit for bit.
+returns a :class:`LandingVectorEnv` of the id's family. It runs the same kernels as the single env
+(the family's), on N state rows at once, so N single envs seeded ``s .. s+N-1`` and one vector env
+seeded ``s`` fly identical episodes, bit for bit.
 
-:class:`softland_env.batch.StageBatch` holds what every batched front end needs (the state rows,
+:class:`softland_env.batch.EnvBatch` holds what every batched front end needs (the state rows,
 each env's own random generator and scenario, resets, end-of-episode records);
-:class:`SoftLandingVectorEnv` (Gymnasium,
+:class:`LandingVectorEnv` (Gymnasium,
 next-step autoreset) and :class:`softland_env.sb3_vec.SoftLandingVecEnv` (Stable-Baselines3,
 same-step autoreset) are thin front ends over it.
 """
@@ -16,27 +16,19 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from softland_env import transition as tr
-from softland_env.batch import (
-    RECORD_BOOL_KEYS,
-    RECORD_FLOAT_KEYS,
-    StageBatch,
-    checked_actions,
-    seed_list,
-)
-from softland_env.config import SCENARIO_KEYS, validate_scenario
-from softland_env.params import EnvParams
+from softland_env.batch import EnvBatch, checked_actions, seed_list
+from softland_env.family import EnvFamily
 
 
 def add_reset_infos(
-    batch: StageBatch, infos: dict[str, Any], indices: np.ndarray
+    batch: EnvBatch, infos: dict[str, Any], indices: np.ndarray
 ) -> dict[str, Any]:
     """Add ``{"scenario": ...}`` of the envs just reset, in Gymnasium's vector info layout."""
     _put_scenarios(batch, infos, indices)
@@ -44,7 +36,7 @@ def add_reset_infos(
 
 
 def add_episode_infos(
-    batch: StageBatch, infos: dict[str, Any], indices: np.ndarray
+    batch: EnvBatch, infos: dict[str, Any], indices: np.ndarray
 ) -> dict[str, Any]:
     """Add the end-of-episode record of the envs in ``indices``, vector-style.
 
@@ -54,19 +46,19 @@ def add_episode_infos(
     """
     floats, flags = batch.record_blocks(indices)
     n = batch.num_envs
-    _put_block(infos, RECORD_FLOAT_KEYS, indices, floats, np.float64, n)
-    _put_block(infos, RECORD_BOOL_KEYS, indices, flags, np.bool_, n)
+    _put_block(infos, batch.family.record_float_keys, indices, floats, np.float64, n)
+    _put_block(infos, batch.family.record_bool_keys, indices, flags, np.bool_, n)
     _put_scenarios(batch, infos, indices)
     return infos
 
 
-def _put_scenarios(batch: StageBatch, infos: dict[str, Any], indices: np.ndarray) -> None:
+def _put_scenarios(batch: EnvBatch, infos: dict[str, Any], indices: np.ndarray) -> None:
     nested = infos.get("scenario")
     if nested is None:
         nested = infos["scenario"] = {}
         infos["_scenario"] = np.zeros(batch.num_envs, dtype=np.bool_)
     values = batch.scenarios[indices].T
-    _put_block(nested, SCENARIO_KEYS, indices, values, np.float64, batch.num_envs)
+    _put_block(nested, batch.family.scenario_keys, indices, values, np.float64, batch.num_envs)
     infos["_scenario"][indices] = True
 
 
@@ -110,13 +102,14 @@ def _mask_keys(keys: Sequence[str]) -> tuple[str, ...]:
     return out
 
 
-class SoftLandingVectorEnv(VectorEnv):
-    """``num_envs`` SoftLanding-v0 envs stepped together by one compiled call per cycle.
+class LandingVectorEnv(VectorEnv):
+    """``num_envs`` envs of one family stepped together by one compiled call per cycle.
 
-    Takes the arguments of :class:`softland_env.env.SoftLandingEnv` (an ``EnvParams`` and/or its
-    fields as keywords, validated the same way) plus ``num_envs``; ``single_observation_space`` /
-    ``single_action_space`` are the single env's, ``observation_space`` is ``Box((N, 7), float32)``
-    and ``action_space`` ``Box(-1, 1, (N, 1), float32)`` (actions of shape (N,) are accepted too).
+    Takes the arguments of :class:`softland_env.env.LandingEnv` (the family's settings and/or
+    their fields as keywords, validated the same way) plus ``num_envs``;
+    ``single_observation_space`` / ``single_action_space`` are the single env's,
+    ``observation_space`` is ``Box((N, n_obs), float32)`` and ``action_space``
+    ``Box(-1, 1, (N, A), float32)`` (for A = 1, actions of shape (N,) are accepted too).
 
     - Autoreset: next step (``metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP``), as
       Gymnasium's ``SyncVectorEnv``: the step after an env terminates or truncates resets it,
@@ -128,10 +121,8 @@ class SoftLandingVectorEnv(VectorEnv):
       reset, ``{"scenarios": [N entries]}`` one per env (``None`` entries draw at random), and
       ``{"reset_mask": bool array (N,)}`` resets only some envs (the others keep their episode).
     - Infos: dicts of arrays with ``_key`` masks, as ``SyncVectorEnv`` gives. A step where some env
-      finished carries its end-of-episode record (``landing_speed`` [m/s], ``fuel_used`` [kg],
-      ``touchdown_time`` [s], ``is_success``, ``engine_stopped_above_ground``,
-      ``stop_altitude`` [m], ``ignition_altitude`` [m], ``burn_time`` [s], ``scenario``); a step
-      where some env was reset carries its ``scenario``; other steps return ``{}``.
+      finished carries its end-of-episode record (the family's record columns and ``scenario``);
+      a step where some env was reset carries its ``scenario``; other steps return ``{}``.
     - Actions with NaN/inf values or a wrong shape raise ``ValueError`` before anything changes
       (all N actions are checked, those of envs being reset included).
     - ``render()`` draws env 0 only (``"rgb_array"``: an RGB array; ``"human"``: a window).
@@ -146,19 +137,28 @@ class SoftLandingVectorEnv(VectorEnv):
         "render_fps": 25,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
+    #: The family; None: taken from the type of ``params`` (default: the vertical family).
+    family: ClassVar[EnvFamily | None] = None
 
     def __init__(
         self,
         num_envs: int = 1,
-        params: EnvParams | None = None,
+        params: Any = None,
         *,
         parallel: bool | None = None,
         render_mode: str | None = None,
         **settings: Any,
     ) -> None:
-        self._batch = StageBatch(
-            num_envs, params, parallel=parallel, render_mode=render_mode, **settings
+        self._batch = EnvBatch(
+            num_envs,
+            params,
+            family=type(self).family,
+            parallel=parallel,
+            render_mode=render_mode,
+            **settings,
         )
+        self._action_dim = self._batch.family.action_dim
+        self._n_obs = self._batch.family.n_obs
         self.num_envs = self._batch.num_envs
         self.render_mode = self._batch.render_mode
         self.single_observation_space: spaces.Box = self._batch.observation_space
@@ -171,7 +171,7 @@ class SoftLandingVectorEnv(VectorEnv):
         self._ready = False  # every row has been reset at least once
 
     @property
-    def batch(self) -> StageBatch:
+    def batch(self) -> EnvBatch:
         """The underlying rows (state, scenarios, generators); read-only use, please."""
         return self._batch
 
@@ -213,7 +213,7 @@ class SoftLandingVectorEnv(VectorEnv):
         if options.get("scenario") is not None and options.get("scenarios") is not None:
             raise ValueError("reset options: give either 'scenario' or 'scenarios', not both")
         if options.get("scenario") is not None:
-            one = validate_scenario(options["scenario"])
+            one = self._batch.family.validate_scenario(options["scenario"])
             scenarios = [one] * len(indices)
         elif options.get("scenarios") is not None:
             given = options["scenarios"]
@@ -226,7 +226,7 @@ class SoftLandingVectorEnv(VectorEnv):
         self._autoreset[indices] = False
         self._any_autoreset = bool(self._autoreset.any())
         self._ready = bool(self._batch.initialized.all())
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
+        obs = np.empty((n, self._n_obs), dtype=np.float32)
         self._batch.observe(obs)
         infos = add_reset_infos(self._batch, {}, indices)
         if self.render_mode == "human":
@@ -238,12 +238,12 @@ class SoftLandingVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One cycle (0.04 s) of every env: ``(obs, rewards, terminated, truncated, infos)``.
 
-        ``obs`` float32 (N, 7), ``rewards`` float64 (N,), the flags bool (N,).
+        ``obs`` float32 (N, n_obs), ``rewards`` float64 (N,), the flags bool (N,).
         """
         batch = self._batch
         if not self._ready:
             raise RuntimeError("step() called before reset() of every env: call reset() first")
-        acts = checked_actions(actions, self.num_envs)
+        acts = checked_actions(actions, self.num_envs, dim=self._action_dim)
         # Rows that finished last step are stepped too (cheap, at most a few) and overwritten below.
         obs, rewards, terminated, truncated = batch.step_fresh(acts)
         infos: dict[str, Any] = {}
@@ -276,4 +276,4 @@ class SoftLandingVectorEnv(VectorEnv):
         self._batch.close()
 
 
-__all__ = ["SoftLandingVectorEnv", "add_episode_infos", "add_reset_infos"]
+__all__ = ["LandingVectorEnv", "add_episode_infos", "add_reset_infos"]

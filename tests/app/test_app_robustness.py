@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from softland.cli import main
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 
 ROOT = Path(__file__).resolve().parents[2]
 LEADERBOARD_FILES = (

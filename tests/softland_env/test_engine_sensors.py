@@ -11,11 +11,11 @@ import pytest
 import softland_env
 from reference import reference_engine_episode
 from softland_env import transition as tr
-from softland_env.batch import StageBatch
-from softland_env.env import SoftLandingEnv
+from softland_env.batch import EnvBatch
+from softland_env.vertical import SoftLandingEnv
 from softland_env.harness import evaluate, make_scenarios
 from softland_env.params import HARD_PARAMS
-from softland_env.vector import SoftLandingVectorEnv
+from softland_env.vertical import SoftLandingVectorEnv
 
 
 def _throttle(k, ign):
@@ -283,7 +283,7 @@ def test_hard_env_passes_the_checkers_and_scenarios_disperse_the_engine():
 def test_hard_batch_matches_single_env_kernels():
     """The batched kernel on Hard rows equals env_step row by row (delay, lag, sensors)."""
     n = 32
-    batch = StageBatch(n, HARD_PARAMS, dispersion_scale=2.0)
+    batch = EnvBatch(n, HARD_PARAMS, dispersion_scale=2.0)
     batch.reset_rows(range(n), seeds=list(range(n)))
     ref_state = batch.state.copy()
     rng = np.random.default_rng(0)

@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import softland_env
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 
 
 def test_gymnasium_check_env():
@@ -93,10 +93,10 @@ def test_explicit_scenario():
 @pytest.mark.parametrize(
     "kwargs,name",
     [
-        ({"stage": {"initial_mass": -1.0}}, "initial_mass"),
-        ({"stage": {"dt": 0.0}}, "dt"),
-        ({"stage": {"dt": -0.04}}, "dt"),
-        ({"stage": {"wingspan": 3.0}}, "wingspan"),
+        ({"params": {"initial_mass": -1.0}}, "initial_mass"),
+        ({"params": {"dt": 0.0}}, "dt"),
+        ({"params": {"dt": -0.04}}, "dt"),
+        ({"params": {"wingspan": 3.0}}, "wingspan"),
         ({"dispersion": {"mass": -0.01}}, "mass"),
         ({"dispersion": {"colour": 0.01}}, "colour"),
         ({"dispersion_scale": -1.0}, "dispersion_scale"),

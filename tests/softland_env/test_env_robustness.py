@@ -23,7 +23,7 @@ from baselines.guidance import GuidancePolicy
 from reference import reference_episode
 from softland_env import transition as tr
 from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, TRUNCATION_SIGMAS
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 from softland_env.harness import EvaluationResult, evaluate, make_scenarios
 from softland_env.io import atomic_write
 
@@ -293,7 +293,7 @@ def _reference(env, flows):
     p = env._physical
     return reference_episode(
         flows,
-        env.stage.initial_altitude,
+        env.params.initial_altitude,
         p[tr.P_INITIAL_SPEED],
         p[tr.P_INITIAL_MASS],
         p[tr.P_EXHAUST_VELOCITY],

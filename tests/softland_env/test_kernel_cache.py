@@ -22,7 +22,7 @@ PACKAGE = Path(softland_env.__file__).resolve().parent
 # Fly one episode at full thrust from the design start and print the landing speed.
 PROBE = """
 import numpy as np
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 env = SoftLandingEnv(dispersion_scale=0.0)
 env.reset(seed=0)
 for _ in range(2000):
@@ -70,7 +70,7 @@ def test_edit_of_a_callee_is_never_served_stale(tmp_path):
 
 
 def _child(queue):
-    from softland_env.vector import SoftLandingVectorEnv
+    from softland_env.vertical import SoftLandingVectorEnv
 
     envs = SoftLandingVectorEnv(4096, parallel=True)
     envs.reset(seed=0)
@@ -83,7 +83,7 @@ def test_threaded_kernel_survives_fork():
     """Issue 10's sequence: step a threaded N=4096 vector env, fork, do it again in the child.
     Under GNU OpenMP the child was killed ("fork() called from a process already using GNU
     OpenMP"); the workqueue layer survives, and the child computes the same numbers."""
-    from softland_env.vector import SoftLandingVectorEnv
+    from softland_env.vertical import SoftLandingVectorEnv
 
     envs = SoftLandingVectorEnv(4096, parallel=True)
     assert envs.batch.parallel

@@ -11,8 +11,9 @@ import pytest
 
 import softland_env
 from softland_env import transition as tr
-from softland_env.env import SoftLandingEnv
-from softland_env.params import DERIVED, KERNEL_FIELDS, KERNEL_LAYOUT, EnvParams, make_params, slot
+from softland_env.vertical import SoftLandingEnv
+from softland_env.params import DERIVED, KERNEL_FIELDS, KERNEL_LAYOUT, EnvParams, slot
+from softland_env.vertical import VERTICAL
 
 
 def test_every_field_has_a_unit_and_a_row_in_the_env_docstring():
@@ -81,15 +82,15 @@ def test_frozen_hashable_and_every_front_end_takes_it():
         EnvParams(max_ignitions=2, dispersion={"mass": 0.02}, dispersion_scale=2.0)
     )
     assert p.sigma["mass"] == 0.04 and p.sigma["speed"] == 0.025
-    assert make_params(p, max_time=30.0).max_time == 30.0
-    assert make_params(stage={"gravity": 9.0}).gravity == 9.0
-    assert softland_env.StageParameters is EnvParams
+    assert VERTICAL.make_params(p, max_time=30.0).max_time == 30.0
+    assert VERTICAL.make_params({"gravity": 9.0}).gravity == 9.0
+    assert not hasattr(softland_env, "StageParameters")  # the old alias is gone (0.5.0)
     env = gym.make("SoftLanding-v0", params=p).unwrapped
     assert env.params == p
-    from softland_env.batch import StageBatch
-    from softland_env.vector import SoftLandingVectorEnv
+    from softland_env.batch import EnvBatch
+    from softland_env.vertical import SoftLandingVectorEnv
 
-    assert StageBatch(2, p).params == p
+    assert EnvBatch(2, p).params == p
     assert SoftLandingVectorEnv(2, p).batch.params == p
     assert SoftLandingVectorEnv(2, max_ignitions=2).batch.params.max_ignitions == 2
 

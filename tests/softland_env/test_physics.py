@@ -5,7 +5,7 @@ import pytest
 
 from reference import reference_episode
 from softland_env import transition as tr
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 from softland_env.physics import EV_LEVEL, EV_STOP, advance, air_density
 
 SEQUENCES = [
@@ -107,7 +107,7 @@ def test_burnout_is_exact():
 
 def test_substeps_agree():
     env1 = SoftLandingEnv()
-    env4 = SoftLandingEnv(stage={"substeps": 4})
+    env4 = SoftLandingEnv(substeps=4)
     _f, i1 = _fly(env1, {"mass": 0.03}, 222, 0.9)
     _f, i4 = _fly(env4, {"mass": 0.03}, 222, 0.9)
     assert abs(i1["landing_speed"] - i4["landing_speed"]) < 1e-3
@@ -123,7 +123,7 @@ def test_plain_python_path_gives_the_same_episode():
     code = (
         "import json, numpy as np\n"
         "from softland_env.physics import HAVE_NUMBA\n"
-        "from softland_env.env import SoftLandingEnv\n"
+        "from softland_env.vertical import SoftLandingEnv\n"
         "env = SoftLandingEnv(); obs, _ = env.reset(seed=5)\n"
         "while True:\n"
         "    obs, r, te, tr, info = env.step(np.array([-1.0 if obs[0] > 0.224 else 0.85]))\n"

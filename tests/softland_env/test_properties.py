@@ -22,7 +22,7 @@ from softland_env.config import (
     TRUNCATION_SIGMAS,
     validate_scenario,
 )
-from softland_env.env import SoftLandingEnv
+from softland_env.vertical import SoftLandingEnv
 
 MAX_FLOW = 325.0  # kg/s at 100 % throttle
 #: 5x the study's dispersion at its truncation: |deviation| <= 5 * 4 sigma (0.25, beta 0.05).
@@ -58,7 +58,7 @@ def _fly(scenario, max_ignitions, schedule, max_time):
     env = SoftLandingEnv(max_ignitions=max_ignitions, max_time=max_time)
     obs, _ = env.reset(seed=0, options={"scenario": scenario})
     commands = [a for a, hold in schedule for _ in range(hold)]
-    limit = math.ceil(env.max_time / env.stage.dt - 1e-6)
+    limit = math.ceil(env.max_time / env.params.dt - 1e-6)
     rows, observations, flags = [env.state_vector], [obs], []
     info = {}
     for k in range(limit + 5):  # a few more than the limit: an episode that runs over is caught
@@ -96,7 +96,7 @@ def test_episode_invariants(scenario, max_ignitions, schedule, max_time):
     assert np.all(np.isfinite(rows))
     mass = rows[:, tr.S_MASS]
     assert np.all(np.diff(mass) <= 0.0), "mass increased"
-    assert mass[-1] >= min(env.stage.dry_mass, mass[0])
+    assert mass[-1] >= min(env.params.dry_mass, mass[0])
     assert np.all(rows[:, tr.S_SPEED] >= 0.0), "negative speed"
     assert np.all(np.diff(rows[:, tr.S_ALTITUDE]) <= 0.0), "the stage climbed"
 
@@ -117,14 +117,14 @@ def test_episode_invariants(scenario, max_ignitions, schedule, max_time):
 
     # the end-of-episode record
     # whole cycles: the last one ends at or after max_time only if the one before ended before it
-    assert elapsed[-1] <= limit * env.stage.dt + 1e-9
+    assert elapsed[-1] <= limit * env.params.dt + 1e-9
     assert elapsed[-2] < env.max_time - 1e-9
     if terminated:
         assert rows[-1, tr.S_ALTITUDE] == 0.0
         vk = info["landing_speed"]
         assert math.isfinite(vk) and vk >= 0.0, f"landing speed {vk}"
         assert info["touchdown_time"] == elapsed[-1]
-        assert (steps - 1) * env.stage.dt < info["touchdown_time"] <= steps * env.stage.dt + 1e-9
+        assert (steps - 1) * env.params.dt < info["touchdown_time"] <= steps * env.params.dt + 1e-9
         assert info["is_success"] == (vk <= env.soft_landing_speed)
     else:
         assert elapsed[-1] >= env.max_time - 1e-9

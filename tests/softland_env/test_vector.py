@@ -11,8 +11,8 @@ import pytest
 
 import softland_env  # registers SoftLanding-v0
 from softland_env import transition as tr
-from softland_env.batch import StageBatch
-from softland_env.vector import SoftLandingVectorEnv
+from softland_env.batch import EnvBatch
+from softland_env.vertical import SoftLandingVectorEnv
 
 ENV_ID = "SoftLanding-v0"
 
@@ -204,12 +204,14 @@ def test_landings_match_single_env_records():
 
 
 def test_batch_record_equals_episode_record():
-    batch = StageBatch(3)
+    batch = EnvBatch(3)
     batch.reset_rows(range(3), seeds=[1, 2, 3])
     from softland_env.batch import episode_record
 
     for i in range(3):
-        expected = episode_record(batch.state[i], batch.scenario_dict(i), 2.0)
+        expected = episode_record(
+            batch.family, batch.params, batch.state[i], batch.scenario_dict(i), 2.0
+        )
         assert_same(batch.episode_record(i), expected)
 
 
@@ -393,7 +395,7 @@ def test_sb3_adapter_attribute_api():
     assert venv.get_attr("render_mode") == [None] * 3
     assert venv.get_attr("max_time", indices=[0, 2]) == [5.0, 5.0]
     assert venv.get_attr("scenario", 1)[0] == venv.batch.scenario_dict(1)
-    assert venv.has_attr("stage") and not venv.has_attr("no_such_thing")
+    assert venv.has_attr("params") and not venv.has_attr("no_such_thing")
     venv.set_attr("soft_landing_speed", 3.0, indices=1)
     assert venv.get_attr("soft_landing_speed") == [2.0, 3.0, 2.0]
     with pytest.raises(AttributeError):
@@ -459,7 +461,7 @@ def test_sb3_ppo_trains_saves_reloads(tmp_path):
 
 def test_observation_kernels_consistent():
     """observe() on selected rows and observe_batch() agree (the reset path uses the former)."""
-    batch = StageBatch(4)
+    batch = EnvBatch(4)
     batch.reset_rows(range(4), seeds=[0, 1, 2, 3])
     a = np.empty((4, tr.N_OBS), np.float32)
     b = np.empty((4, tr.N_OBS), np.float32)
@@ -484,13 +486,14 @@ def reference_reset(stage, max_ignitions, rng, sigma, scenario=None):
     if scenario is None:
         scenario = sample_scenarios(rng, sigma)
     from softland_env.batch import initial_rows
+    from softland_env.vertical import VERTICAL
 
     state = np.zeros(tr.N_STATE)
     params = np.zeros(tr.N_PARAMS)
     cfg = stage.replace(
         max_ignitions=max_ignitions, fuel_penalty=0.0, soft_landing_bonus=0.0, impact_penalty=0.0
     ).kernel_vector()
-    initial_rows(cfg, scenario, state, params)
+    initial_rows(VERTICAL, cfg, scenario, state, params)
     return state, params, scenario
 
 
@@ -509,8 +512,8 @@ def test_batched_reset_equals_single_env_reset():
         if (np.abs(seeding.np_random(s)[0].standard_normal(5)) > TRUNCATION_SIGMAS).any()
     )
     n = 12
-    kwargs = {"dispersion_scale": 3.0, "max_ignitions": 2, "stage": {"initial_speed": 150}}
-    batch = StageBatch(n, **kwargs)
+    kwargs = {"dispersion_scale": 3.0, "max_ignitions": 2, "initial_speed": 150}
+    batch = EnvBatch(n, **kwargs)
     batch.set_attr(
         "sigma", {"mass": 0.0, "speed": 0.01, "cx": 0.0, "density": 0.02, "beta": 0.0}, 3
     )
@@ -526,7 +529,7 @@ def test_batched_reset_equals_single_env_reset():
         for i in range(n):
             scenario = fixed[i] if round_ == 1 else None
             state, params, scen = reference_reset(
-                batch.stage, batch.max_ignitions, refs[i], batch.sigma[i], scenario
+                batch.params, batch.max_ignitions, refs[i], batch.sigma[i], scenario
             )
             assert_bits_equal(batch.state[i], state, f"round {round_} env {i} state")
             assert_bits_equal(batch.physical[i], params, f"round {round_} env {i} params")
@@ -537,7 +540,7 @@ def test_batched_reset_equals_single_env_reset():
     unchanged = [i for i in range(n) if i not in (2, n - 1)]
     assert_bits_equal(batch.state[unchanged], before[unchanged])
     for i in (2, n - 1):
-        state, _, _ = reference_reset(batch.stage, batch.max_ignitions, refs[i], batch.sigma[i])
+        state, _, _ = reference_reset(batch.params, batch.max_ignitions, refs[i], batch.sigma[i])
         assert_bits_equal(batch.state[i], state)
     with pytest.raises(IndexError):
         batch.reset_rows([n])
@@ -550,10 +553,10 @@ def test_step_rows_equals_single_env_kernels():
     kwargs = {
         "max_ignitions": 3,
         "max_time": 10.0,
-        "stage": {"dry_mass": 18550.0},
+        "dry_mass": 18550.0,
         "dispersion_scale": 3.0,
     }
-    batch = StageBatch(n, **kwargs)
+    batch = EnvBatch(n, **kwargs)
     batch.reset_rows(range(n), seeds=list(range(n)))
     rng = np.random.default_rng(0)
     states = [batch.state.copy() for _ in range(3)]
@@ -592,7 +595,7 @@ def test_step_rows_equals_single_env_kernels():
     # every path of a cycle was taken: touchdowns, stops in the air, burnouts, truncations
     state = states[0]
     assert (state[:, tr.S_LANDING_SPEED] >= 0).any() and (state[:, tr.S_STOP_ALTITUDE] > 0).any()
-    assert (state[:, tr.S_MASS] == batch.stage.dry_mass).any()
+    assert (state[:, tr.S_MASS] == batch.params.dry_mass).any()
     assert (state[:, tr.S_TIME] >= 10.0 - 1e-9).any()
 
 
@@ -650,13 +653,13 @@ def test_parallel_argument():
     from softland_env.batch import PARALLEL_MIN_ENVS, use_parallel
 
     assert not use_parallel(PARALLEL_MIN_ENVS - 1)
-    assert not StageBatch(4).parallel
-    assert StageBatch(PARALLEL_MIN_ENVS).parallel == use_parallel(PARALLEL_MIN_ENVS)
-    assert StageBatch(4, parallel=True).parallel
+    assert not EnvBatch(4).parallel
+    assert EnvBatch(PARALLEL_MIN_ENVS).parallel == use_parallel(PARALLEL_MIN_ENVS)
+    assert EnvBatch(4, parallel=True).parallel
     envs = make_vec(2, parallel=True)
     assert envs.batch.parallel
     with pytest.raises(ValueError, match="parallel"):
-        StageBatch(4, parallel="yes")
+        EnvBatch(4, parallel="yes")
 
 
 def test_checked_actions_equals_check_action_value():
@@ -683,7 +686,7 @@ def test_masked_step_leaves_inactive_rows_alone():
     """The harness's path: rows outside the active mask keep their state and outputs, and the
     active rows step exactly as in an unmasked batch."""
     n = 16
-    masked, full = StageBatch(n, dispersion_scale=2.0), StageBatch(n, dispersion_scale=2.0)
+    masked, full = EnvBatch(n, dispersion_scale=2.0), EnvBatch(n, dispersion_scale=2.0)
     for b in (masked, full):
         b.reset_rows(range(n), seeds=list(range(n)))
     active = np.zeros(n, dtype=np.bool_)
