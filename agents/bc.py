@@ -32,15 +32,10 @@ import yaml
 
 from agents.config import load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
-from agents.policy import algo_class, stack_frames
-from agents.train import (
-    ALGOS,
-    ScenarioSets,
-    eval_policy,
-    evaluation_record,
-    make_train_env,
-    save_model,
-)
+from agents.evaluation import ScenarioSets, eval_policy, evaluation_record
+from agents.policy import SUPPORTED_ALGOS as ALGOS
+from agents.policy import algo_class, save_model, stack_frames
+from agents.train_env import make_train_env
 from agents.wrappers import policy_action
 from baselines import CLASSICAL
 from softland_env import ENV_ID, ENV_IDS

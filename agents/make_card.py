@@ -77,7 +77,7 @@ def test_figures(
     """Test-set figures at each dispersion scale: the harness summary (same-speed bound included)
     plus the std of fuel, of fuel / bound and of fuel / same-speed bound (used by the tests'
     tolerances)."""
-    from agents.train import ScenarioSets
+    from agents.evaluation import ScenarioSets
     from softland_env.harness import same_speed_ratios
 
     sets = ScenarioSets(n, DISPERSION_SCALES, env_id=env_id, split="test")

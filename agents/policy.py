@@ -46,6 +46,7 @@ __all__ = [
     "model_card",
     "frame_stack_of",
     "record_action_transform",
+    "save_model",
     "saved_action_transform",
     "stack_frames",
     "vecnormalize_path",
@@ -174,6 +175,13 @@ def record_action_transform(path: str | os.PathLike, action_transform: str | Non
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def save_model(model: Any, path: str | os.PathLike, action_transform: str | None) -> None:
+    """``model.save(path)`` plus ``action_transform`` recorded in the zip (what the training code
+    writes after each save)."""
+    model.save(path)
+    record_action_transform(path, action_transform)
 
 
 def _constant_zero(_progress_remaining: float) -> float:

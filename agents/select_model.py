@@ -4,7 +4,7 @@
         [--env SoftLandingHard-v0] [--episodes 1000] [--scales 1 2 3]
 
 Flies each model on the env's validation scenarios at each dispersion scale (drawn with the env's
-own dispersion, flown as the leaderboard flies them: :class:`agents.train.ScenarioSets`) and
+own dispersion, flown as the leaderboard flies them: :class:`agents.evaluation.ScenarioSets`) and
 prints P(Vk <= 2 m/s), the mean landing speed and fuel / same-speed bound per scale, best first
 by :func:`softland_env.scoring.rank_key` (worst P(Vk <= 2) over the scales, then P(Vk <= 2) at
 the first scale, then fuel / same-speed bound there).
@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 
 from agents import load
-from agents.train import ScenarioSets
+from agents.evaluation import ScenarioSets
 from softland_env import ENV_ID, ENV_IDS
 from softland_env.scoring import rank_key
 

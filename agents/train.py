@@ -45,32 +45,54 @@ import torch
 import yaml
 
 import softland_env  # noqa: F401  (registers SoftLanding-v0)
-from agents.config import OFF_POLICY, import_dotted, load_hyperparams, split_hyperparams
+from agents.bc import ImitateArgs, imitate
+from agents.config import OFF_POLICY, load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
-from agents.policy import InferencePolicy, algo_class, record_action_transform
-from agents.wrappers import ACTION_TRANSFORMS, VEC_FORMS
+from agents.evaluation import (
+    EVAL_CARRIED_SETTINGS,
+    EVAL_EPISODES,
+    EVAL_KEYS,
+    EVAL_SCALES,
+    ScenarioSets,
+    eval_policy,
+    evaluation_record,
+    record_rank,
+)
+from agents.policy import SUPPORTED_ALGOS, algo_class, record_action_transform, save_model
+from agents.train_env import make_train_env, wrap_normalize
+from agents.wrappers import ACTION_TRANSFORMS
 from softland_env import ENV_ID, ENV_IDS, env_params
-from softland_env.params import EnvParams
 from softland_env.scoring import rank_key
 
-ALGOS = ("ppo", "sac", "td3")
-#: Default number of validation scenarios per periodic evaluation (one batched harness run).
-EVAL_EPISODES = 200
+ALGOS = SUPPORTED_ALGOS
 CHECKPOINT_PREFIX = "rl_model"
-#: Train on softland_env.sb3_vec.SoftLandingVecEnv when importable (False: DummyVecEnv of gym.make).
-NATIVE_VEC_ENV = True
-#: Settings of the training env carried over to the validation evaluation. Scored at the study's
-#: stage and dispersion, whatever the training env's (that is what the leaderboard asks): only the
-#: episode rules and reward weights are carried over.
-EVAL_CARRIED_SETTINGS = (
-    "fuel_penalty",
-    "soft_landing_bonus",
-    "bonus_speed_scale",
-    "impact_penalty",
-    "max_time",
-    "max_ignitions",
-)
-assert set(EVAL_CARRIED_SETTINGS) <= set(EnvParams.field_names()), "EnvParams renamed a setting"
+#: Also the names of agents.evaluation, agents.train_env and agents.policy that a training run
+#: uses: softland.sweeps and the tests import them from here.
+__all__ = [
+    "ALGOS",
+    "CHECKPOINT_PREFIX",
+    "EVAL_CARRIED_SETTINGS",
+    "EVAL_EPISODES",
+    "EVAL_KEYS",
+    "EVAL_SCALES",
+    "ScenarioSets",
+    "TrainArgs",
+    "checkpoint_callback",
+    "constrain_to_start",
+    "eval_policy",
+    "evaluation_record",
+    "harness_eval_callback",
+    "last_checkpoint",
+    "main",
+    "make_train_env",
+    "parse_args",
+    "record_rank",
+    "save_model",
+    "time_to_solve",
+    "train",
+    "warm_start",
+    "wrap_normalize",
+]
 
 
 # -- 1. arguments: one dataclass, also the command line --------------------------------------------
@@ -134,88 +156,10 @@ def parse_args(argv: Sequence[str] | None = None) -> TrainArgs:
     return parse(TrainArgs, argv, prog="softland train", description=__doc__.splitlines()[0])
 
 
-# -- 2. environments -------------------------------------------------------------------------------
+# -- 2. environments (agents.train_env) and saving (agents.policy.save_model) in their modules ----
 
 
-def make_train_env(
-    n_envs: int,
-    seed: int,
-    env_kwargs: Mapping[str, Any] | None = None,
-    env_wrapper: str | None = None,
-    frame_stack: int = 1,
-    env_id: str = ENV_ID,
-):
-    """The training VecEnv of ``env_id``: the native batched SB3 VecEnv when it is there, else
-    DummyVecEnv, then SB3's VecFrameStack when ``frame_stack > 1``.
-
-    Both report ``info["episode"]``, ``terminal_observation`` and ``is_success`` the SB3 way.
-    Switching front end is this one function. ``env_wrapper``: dotted name of a gym wrapper
-    (rl-zoo3's key); on the native VecEnv its VecEnv form (``agents.wrappers.VEC_FORMS``). The
-    stack sits outside the wrapper: the action transform reads the env's own observation.
-    """
-    venv = _train_vec_env(n_envs, seed, dict(env_kwargs or {}), env_wrapper, env_id)
-    if frame_stack > 1:
-        from stable_baselines3.common.vec_env import VecFrameStack
-
-        venv = VecFrameStack(venv, frame_stack)
-    return venv
-
-
-def _train_vec_env(
-    n_envs: int, seed: int, env_kwargs: dict[str, Any], env_wrapper: str | None, env_id: str
-):
-    from softland_env import env_params
-
-    params = env_params(env_id)
-    wrapper_class = import_dotted(env_wrapper, "env_wrapper") if env_wrapper is not None else None
-    try:
-        from softland_env.sb3_vec import SoftLandingVecEnv  # native: one compiled call per step
-    except ImportError:
-        SoftLandingVecEnv = None
-    if (
-        SoftLandingVecEnv is not None
-        and NATIVE_VEC_ENV
-        and (env_wrapper is None or env_wrapper in VEC_FORMS)
-    ):
-        venv = SoftLandingVecEnv(n_envs, seed=seed, params=params, **env_kwargs)
-        return VEC_FORMS[env_wrapper](venv) if env_wrapper is not None else venv
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    return make_vec_env(
-        env_id,
-        n_envs=n_envs,
-        seed=seed,
-        env_kwargs=env_kwargs,
-        vec_env_cls=DummyVecEnv,
-        wrapper_class=wrapper_class,
-    )
-
-
-def wrap_normalize(env, normalize: bool, normalize_kwargs: Mapping[str, Any], gamma: float):
-    """Wrap in VecNormalize when the hyperparameters ask for it (rl-zoo3's ``normalize``)."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    if not normalize:
-        return env
-    kwargs = dict(normalize_kwargs)
-    kwargs.setdefault("gamma", gamma)
-    return VecNormalize(env, **kwargs)
-
-
-# -- 3. saving: every zip records its action transform ---------------------------------------------
-
-
-def save_model(model: Any, path: Path, action_transform: str | None) -> None:
-    """``model.save(path)`` plus the action transform recorded in the zip (:mod:`agents.policy`)."""
-    model.save(path)
-    record_action_transform(path, action_transform)
-
-
-def eval_policy(model: Any, action_transform: str | None) -> InferencePolicy:
-    """What the harness flies: the model under its VecNormalize statistics and action transform."""
-    venv = model.get_vec_normalize_env() if hasattr(model, "get_vec_normalize_env") else None
-    return InferencePolicy.from_model(model, venv, action_transform)
+# -- 3. checkpoints: every zip records its action transform ----------------------------------------
 
 
 def checkpoint_callback(action_transform: str | None, **kwargs: Any):
@@ -256,98 +200,7 @@ def _complete_zip(path: Path) -> bool:
         return False
 
 
-# -- 4. periodic evaluation on the harness's validation set ----------------------------------------
-
-
-#: Dispersion scales of the periodic validation evaluation. The rank is the leaderboard's rule over
-#: all of them (:func:`softland_env.scoring.rank_key`: worst P(Vk <= 2), then P(Vk <= 2) at x1,
-#: then fuel at equal landing speed), so a run does not keep a model that is frugal at x1 and
-#: fragile at x3.
-EVAL_SCALES = (1.0, 3.0)
-#: Summary keys written per evaluation and scale.
-EVAL_KEYS = (
-    "p_soft_2",
-    "p_soft_6",
-    "mean",
-    "fuel_mean",
-    "fuel_bound_ratio",
-    "fuel_same_speed_ratio",
-    "return_mean",
-    "landed",
-)
-
-
-class ScenarioSets:
-    """Scenarios of one split (default VALIDATION) at each of ``scales``, drawn with the env's own
-    dispersion (on Hard the ignition delay and lag too), with their fuel bounds, flown as the
-    leaderboard flies them (same-speed fuel bound included). ``results(policy)`` gives the
-    harness results per scale; ``score(policy)`` their ``{scale: {key: value}}`` summaries (keys
-    :data:`EVAL_KEYS`), which :func:`rank_key` ranks directly. ``env_kwargs``: only the episode
-    rules and reward weights are carried over (:data:`EVAL_CARRIED_SETTINGS`)."""
-
-    def __init__(
-        self,
-        n_episodes: int = EVAL_EPISODES,
-        scales: Sequence[float] = EVAL_SCALES,
-        env_kwargs: Mapping[str, Any] | None = None,
-        env_id: str = ENV_ID,
-        split: str = "validation",
-    ) -> None:
-        from softland_env.bound import fuel_bound
-        from softland_env.harness import make_scenarios
-
-        self.params = env_params(env_id)
-        self.env_kwargs = {
-            k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
-        }
-        self.sets = {
-            float(s): make_scenarios(
-                n_episodes,
-                split=split,
-                dispersion_scale=float(s),
-                dispersion=dict(self.params.dispersion),
-            )
-            for s in scales
-        }
-        self.bounds = {s: fuel_bound(self.params, sc)[0] for s, sc in self.sets.items()}
-
-    def results(self, policy: Any) -> dict[float, Any]:
-        from softland_env.harness import evaluate
-
-        return {
-            scale: evaluate(
-                policy,
-                scenarios,
-                params=self.params,
-                fuel_bound=self.bounds[scale],
-                same_speed_bound=True,
-                env_kwargs=self.env_kwargs,
-            )
-            for scale, scenarios in self.sets.items()
-        }
-
-    def score(self, policy: Any) -> dict[float, dict[str, float]]:
-        return {
-            scale: {k: float(r.summary[k]) for k in EVAL_KEYS}
-            for scale, r in self.results(policy).items()
-        }
-
-
-def evaluation_record(scores: Mapping[float, Mapping[str, float]], **extra: Any) -> dict[str, Any]:
-    """One line of ``evaluations.jsonl``: the lowest scale's figures flat (as before several
-    scales were scored), every scale under ``by_scale``, and the rank."""
-    first = scores[min(scores)]
-    return {
-        **extra,
-        **first,
-        "by_scale": {f"{s:g}": dict(v) for s, v in scores.items()},
-        "rank": list(rank_key(scores)),
-    }
-
-
-def record_rank(record: Mapping[str, Any]) -> tuple[float, float, float]:
-    """The rank of a saved evaluation record (its ``by_scale`` figures when it has them)."""
-    return rank_key(record.get("by_scale") or record)
+# -- 4. periodic evaluation on the harness's validation set (agents.evaluation) --------------------
 
 
 def harness_eval_callback(
@@ -481,8 +334,6 @@ def warm_start(
     own action transform, into ``output_dir/imitation``) and load the result into ``model``.
     SAC/TD3: the actor's log std is then reset to ``warm["actor_log_std"]`` (the imitation fits the
     mean only). Returns the imitation's wall time [s]."""
-    from agents.bc import ImitateArgs, imitate  # agents.bc builds on this module's helpers
-
     t0 = time.perf_counter()
     start = imitate(
         ImitateArgs(
