@@ -25,8 +25,12 @@ next to pandas 3: it pins ``arch<8``, and arch 7.2 fails on import with pandas 3
 **Search.** :func:`tune_search`: Optuna's TPE sampler through Ray Tune's ``OptunaSearch`` over a
 few PPO hyperparameters (:data:`PPO_SPACE`) on top of the shipped recipe, ASHA stopping trials
 early on their intermediate validation scores, the study kept in an SQLite file so that a second
-run with the same file continues the same study (its trials feed the sampler). The objective is
-:func:`objective`.
+run with the same file continues the same study (its trials feed the sampler). A search trains on
+the env of ``args.env`` (``softland tune --env``) and is scored on that env's validation sets
+(:class:`agents.evaluation.ScenarioSets`, the ones the training's own model selection uses). The
+objective is :func:`objective`: the project's one ranking rule
+(:func:`softland_env.scoring.rank_key`) as a single number, so that the search and the
+leaderboard order policies alike.
 
 Ray and Optuna are imported only inside these functions: the module imports without them.
 """
@@ -56,10 +60,17 @@ REPORT_EPISODES = 1000
 #: Bootstrap replications (rliable's default) and the seed of the bootstrap's generator.
 BOOTSTRAP_REPS = 50_000
 BOOTSTRAP_SEED = 0
-#: Summary keys carried into the report, per scale.
-SCORE_KEYS = ("p_soft_2", "p_soft_6", "mean", "fuel_bound_ratio", "fuel_same_speed_ratio")
-#: Weight of the fuel excess in the search objective (see :func:`objective`).
-FUEL_WEIGHT = 0.1
+#: Summary keys carried into the report, per scale (those the env's family has).
+SCORE_KEYS = (
+    "p_success",
+    "p_soft_2",
+    "p_soft_6",
+    "mean",
+    "fuel_bound_ratio",
+    "fuel_same_speed_ratio",
+)
+#: Validation scenarios per scale of each intermediate score of the search.
+SEARCH_EPISODES = 200
 INSTALL_HINT = "needs the distributed extras: pip install 'softland[distributed]'"
 
 
@@ -142,35 +153,61 @@ def score_model(
 ) -> dict[str, dict[str, float]]:
     """The harness's VALIDATION-set summary of a saved model at each dispersion scale.
 
-    ``evaluate(agents.load(path), make_scenarios(episodes, split="validation",
-    dispersion_scale=s), params=P, fuel_bound=fuel_bound(P, scenarios)[0],
-    same_speed_bound=True)`` with ``P`` the settings of ``env_id`` (default SoftLanding-v0);
-    ``env_kwargs`` (episode rules, reward weights) as the training's own validation evaluation
-    carries them (:data:`agents.train.EVAL_CARRIED_SETTINGS`).
+    The scenario sets are :class:`agents.evaluation.ScenarioSets` of ``env_id`` (default
+    SoftLanding-v0): one :class:`softland_env.harness.ScenarioSet` per scale, with the env's own
+    dispersion and fuel bounds (zero-speed and same-speed), as the leaderboard and the training's
+    model selection score; ``env_kwargs`` (episode rules, reward weights) carried over as the
+    training's own validation evaluation carries them
+    (:data:`agents.evaluation.EVAL_CARRIED_SETTINGS`). Keys: :data:`SCORE_KEYS` that the env's
+    summary has, per scale ``x<scale>``.
     """
     from agents import load
-    from agents.train import ScenarioSets
+    from agents.evaluation import ScenarioSets
     from softland_env import ENV_ID
 
     sets = ScenarioSets(episodes, tuple(float(s) for s in scales), env_kwargs, env_id or ENV_ID)
     return {
-        _scale_key(scale): {k: summary[k] for k in SCORE_KEYS}
-        for scale, summary in sets.score(load(path)).items()
+        _scale_key(scale): {k: float(r.summary[k]) for k in SCORE_KEYS if k in r.summary}
+        for scale, r in sets.results(load(path)).items()
     }
 
 
-def objective(summary: Mapping[str, float]) -> float:
-    """The search objective (maximised) of a validation summary at x1 dispersion:
+def objective(
+    summaries: Mapping[Any, Mapping[str, Any]] | Mapping[str, Any], episodes: int | None = None
+) -> float:
+    """The search objective (maximised): :func:`softland_env.scoring.rank_key` of the validation
+    summaries (``{scale: summary}``, or one summary) as one number.
 
-    ``P(Vk <= 2 m/s) - 0.1 * min(max(fuel_same_speed_ratio - 1, 0), 1)``: one point of soft
-    landings is worth 10 % of fuel over the same-speed bound, so soft landings come first (the
-    project's rank rule's order) and fuel decides between policies that land alike. The excess is
-    capped at 1 (the ratio is infinite when fuel is burnt on a touchdown that needed none).
-    """
-    excess = float(summary["fuel_same_speed_ratio"]) - 1.0
-    if not math.isfinite(excess):
-        excess = 1.0
-    return float(summary["p_soft_2"]) - FUEL_WEIGHT * min(max(excess, 0.0), 1.0)
+    With ``(-w, -p, t) = rank_key(summaries)`` (``w`` the worst P(success) over the scales, ``p``
+    P(success) at the lowest scale, ``t`` the tie-break: ``fuel_same_speed_ratio`` at the lowest
+    scale, or ``1000 + mean`` landing speed while no landing is a success) and ``N`` the
+    episodes per scale::
+
+        objective = w + (p + g / N) / (N + 1),    g = 1 / (2 + t)  (0 for t = inf or NaN)
+
+    Every P(success) on ``N`` episodes is a multiple of ``1 / N``, and ``g`` lies in [0, 1/2] and
+    falls as ``t`` grows, so the three terms never overlap: one policy's objective is higher than
+    another's if and only if its ``rank_key`` sorts first (equal for equal keys), at the same scales
+    and ``N`` (up to the float rounding of ``g``, some 1e-16 relative). Its value is the
+    worst-case P(success) to within ``1 / N``. ``episodes``: ``N`` (default: the summaries'
+    ``episodes``, which must agree)."""
+    from softland_env.scoring import rank_key
+
+    if episodes is None:
+        ordered = [summaries] if "episodes" in summaries else list(summaries.values())
+        counts = {int(s["episodes"]) if "episodes" in s else None for s in ordered}
+        if len(counts) != 1 or None in counts:
+            raise ValueError(
+                "objective: pass episodes=N, or summaries that all hold the same 'episodes'"
+            )
+        (episodes,) = counts
+    n = int(episodes)
+    if n < 1:
+        raise ValueError(f"objective: episodes must be >= 1, got {episodes!r}")
+    neg_worst, neg_first, tie = rank_key(summaries)
+    tie = float(tie)
+    g = 1.0 / (2.0 + max(tie, 0.0)) if math.isfinite(tie) else 0.0
+    return float(-neg_worst + (-neg_first + g / n) / (n + 1))
 
 
 # -- Ray -------------------------------------------------------------------------------------------
@@ -401,14 +438,18 @@ def seeds_report(
 ) -> dict[str, Any]:
     """The aggregates over seeds of the per-seed validation scores."""
     keys = [_scale_key(s) for s in scales]
+    metrics = [m for m in SCORE_KEYS if all(m in r["scores"][k] for r in results for k in keys)]
     agg: dict[str, Any] = {}
-    for metric in SCORE_KEYS:
+    for metric in metrics:
         for k in keys:
             agg[f"{metric}_{k}"] = aggregate([r["scores"][k][metric] for r in results])
-    # P(Vk <= 2) over all scales at once: seeds x scales, resampled per scale (the stratified case)
-    agg["p_soft_2_all_scales"] = aggregate(
-        [[r["scores"][k]["p_soft_2"] for k in keys] for r in results]
-    )
+    # P(success) and P(Vk <= 2) over all scales at once: seeds x scales, resampled per scale (the
+    # stratified case)
+    for metric in ("p_success", "p_soft_2"):
+        if metric in metrics:
+            agg[f"{metric}_all_scales"] = aggregate(
+                [[r["scores"][k][metric] for k in keys] for r in results]
+            )
     if any("time_to_solve" in r for r in results):  # never solved: +inf
         agg["time_to_solve_s"] = aggregate(
             [(r.get("time_to_solve") or {}).get("wall_s", math.inf) for r in results]
@@ -458,6 +499,7 @@ def format_seeds_report(report: Mapping[str, Any]) -> str:
         lines += ["```", report["command"], "```", ""]
     lines += ["| metric | IQM | 95 % CI | per seed |", "|---|---|---|---|"]
     names = {
+        "p_success": ("P(success)", True),
         "p_soft_2": ("P(Vk <= 2 m/s)", True),
         "p_soft_6": ("P(Vk <= 6 m/s)", True),
         "mean": ("mean Vk [m/s]", False),
@@ -465,8 +507,8 @@ def format_seeds_report(report: Mapping[str, Any]) -> str:
         "fuel_same_speed_ratio": ("fuel / same-speed bound", False),
     }
     for key, a in report["aggregate"].items():
-        if key == "p_soft_2_all_scales":
-            label, pct = "P(Vk <= 2 m/s), x1-x3 together", True
+        if key.endswith("_all_scales"):
+            label, pct = f"{names[key[: -len('_all_scales')]][0]}, all scales together", True
         elif key == "time_to_solve_s":
             label, pct = "time to P(Vk <= 2) >= 99 % at x1 [s] (wall, this machine)", False
         else:
@@ -511,19 +553,71 @@ def apply_params(hp: Mapping[str, Any], params: Mapping[str, Any]) -> dict[str, 
     return out
 
 
-def _report_callback(freq: int, episodes: int, env_kwargs: Mapping[str, Any], transform):
-    """SB3 callback: every ``freq`` steps (and at the end) the validation score to Ray Tune."""
+class SearchScorer:
+    """One intermediate score of the search: the policy flown on the validation sets of the env
+    the trial trains on (:class:`agents.evaluation.ScenarioSets`: the env's own dispersion and
+    fuel bounds, ``episodes`` scenarios at each of ``scales``; ``env_kwargs``: the episode rules
+    and reward weights carried over), reduced to :func:`objective` and a few figures for Tune."""
+
+    def __init__(
+        self,
+        env_id: str,
+        episodes: int = SEARCH_EPISODES,
+        env_kwargs: Mapping[str, Any] | None = None,
+        scales: Sequence[float] | None = None,
+    ) -> None:
+        from agents.evaluation import EVAL_SCALES, ScenarioSets
+
+        self.env_id = env_id
+        self.episodes = int(episodes)
+        self.sets = ScenarioSets(
+            self.episodes, tuple(scales or EVAL_SCALES), env_kwargs, env_id=env_id
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """The scenario sets scored on, per scale (JSON-ready)."""
+        return {f"{s:g}": one.describe() for s, one in self.sets.sets.items()}
+
+    def summaries(self, policy: Any) -> dict[float, dict[str, Any]]:
+        return {scale: r.summary for scale, r in self.sets.results(policy).items()}
+
+    def __call__(self, policy: Any) -> dict[str, float]:
+        """``score`` (:func:`objective`), and at the lowest scale P(success), the fuel ratio at
+        equal landing speed and the mean landing speed (1e9 for inf or NaN: Tune wants finite)."""
+        from softland_env.scoring import success
+
+        summaries = self.summaries(policy)
+        first = summaries[min(summaries)]
+
+        def finite(x: Any) -> float:
+            x = float(x)
+            return x if math.isfinite(x) else 1e9
+
+        return {
+            "score": objective(summaries, self.episodes),
+            "p_success_worst": min(success(v) for v in summaries.values()),
+            "p_success": success(first),
+            "fuel_same_speed_ratio": finite(first.get("fuel_same_speed_ratio", math.nan)),
+            "mean_vk": finite(first["mean"]),
+        }
+
+
+def _report_callback(
+    freq: int,
+    episodes: int,
+    env_kwargs: Mapping[str, Any],
+    transform,
+    env_id: str,
+    scales: Sequence[float] | None = None,
+):
+    """SB3 callback: every ``freq`` steps (and at the end) the validation score of the model on
+    ``env_id``'s validation sets (:class:`SearchScorer`, its ``scorer``) to Ray Tune."""
     from ray import tune
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from agents.train import EVAL_CARRIED_SETTINGS, eval_policy
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, make_scenarios
-    from softland_env.params import EnvParams
+    from agents.evaluation import eval_policy
 
-    carried = {k: v for k, v in dict(env_kwargs).items() if k in EVAL_CARRIED_SETTINGS}
-    scenarios = make_scenarios(episodes, split="validation")
-    bound, _ = fuel_bound(EnvParams(), scenarios)
+    scorer = SearchScorer(env_id, episodes, env_kwargs, scales)
 
     class _TuneReport(BaseCallback):
         last = 0
@@ -539,29 +633,19 @@ def _report_callback(freq: int, episodes: int, env_kwargs: Mapping[str, Any], tr
 
         def report(self) -> None:
             self.last = self.num_timesteps
-            s = evaluate(
-                eval_policy(self.model, transform),
-                scenarios,
-                fuel_bound=bound,
-                same_speed_bound=True,
-                env_kwargs=carried,
-            ).summary
-            ratio = float(s["fuel_same_speed_ratio"])
-            tune.report(
-                {
-                    "score": objective(s),
-                    "p_soft_2": float(s["p_soft_2"]),
-                    "fuel_same_speed_ratio": ratio if math.isfinite(ratio) else 1e9,
-                    "mean_vk": float(s["mean"]) if math.isfinite(s["mean"]) else 1e9,
-                    "timesteps": int(self.num_timesteps),
-                }
-            )
+            metrics = scorer(eval_policy(self.model, transform))
+            tune.report({**metrics, "timesteps": int(self.num_timesteps)})
 
-    return _TuneReport()
+    callback = _TuneReport()
+    callback.scorer = scorer
+    return callback
 
 
-def _search_trial(config: dict[str, Any], base: Any, hp: dict, run_dir: str, freq, episodes):
-    """Ray Tune trial of the search: train the recipe with the suggested ``config``."""
+def _search_trial(
+    config: dict[str, Any], base: Any, hp: dict, run_dir: str, freq, episodes, scales=None
+):
+    """Ray Tune trial of the search: train the recipe with the suggested ``config`` on
+    ``base.env``, scored on that env."""
     _one_thread()
     from ray import tune
 
@@ -574,7 +658,8 @@ def _search_trial(config: dict[str, Any], base: Any, hp: dict, run_dir: str, fre
     transform = ACTION_TRANSFORMS.get(settings["env_wrapper"])
     out = Path(run_dir) / "trials" / tune.get_context().get_trial_id()
     args = replace(base, config=trial_hp, output_dir=str(out), progress=False)
-    train(args, [_report_callback(freq, episodes, settings["env_kwargs"], transform)])
+    callback = _report_callback(freq, episodes, settings["env_kwargs"], transform, base.env, scales)
+    train(args, [callback])
 
 
 def study_storage_url(study_file: str | os.PathLike) -> str:
@@ -593,16 +678,20 @@ def tune_search(
     workers: int | None = None,
     address: str | None = None,
     eval_freq: int | None = None,
-    eval_episodes: int = 200,
+    eval_episodes: int = SEARCH_EPISODES,
     sampler_seed: int | None = None,
     grace_fraction: float = 0.25,
     command: str | None = None,
+    scales: Sequence[float] | None = None,
 ) -> dict[str, Any]:
     """Search the hyperparameters of :data:`SEARCH_SPACES` for ``args.algo`` on top of its recipe
-    (``args.config``), ``trials`` new trials of ``args.total_timesteps`` steps each.
+    (``args.config``, its ``args.env`` entry), ``trials`` new trials of ``args.total_timesteps``
+    steps each, trained on ``args.env``.
 
     Optuna's TPE sampler suggests each trial (``ray.tune.search.optuna.OptunaSearch``); the trial
-    reports :func:`objective` on ``eval_episodes`` validation scenarios every ``eval_freq`` steps
+    reports :func:`objective` on ``eval_episodes`` validation scenarios of ``args.env`` at each of
+    ``scales`` (default :data:`agents.evaluation.EVAL_SCALES`, the training's model selection's;
+    :class:`SearchScorer`) every ``eval_freq`` steps
     (default a quarter of the run); ASHA stops the trials behind the others at each rung (grace
     period ``grace_fraction`` of the run, reduction factor 2). The study lives in ``study_file``
     (default ``<run>/study.db``, SQLite; or a database URL): run it again with the same file and
@@ -621,15 +710,17 @@ def tune_search(
     import yaml
 
     from agents.config import load_hyperparams, split_hyperparams
+    from agents.evaluation import EVAL_SCALES
 
-    hp = load_hyperparams(args.algo, args.config)
+    hp = load_hyperparams(args.algo, args.config, args.env)
+    scales = tuple(float(x) for x in (scales or EVAL_SCALES))
     total = int(args.total_timesteps or split_hyperparams(args.algo, hp)["n_timesteps"])
     args = replace(args, total_timesteps=total, checkpoint_freq=0, eval_freq=0)
     freq = int(eval_freq or max(total // 4, 1))
     run_dir = Path(args.run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     url = study_storage_url(study_file if study_file is not None else run_dir / "study.db")
-    name = study_name or f"{args.algo}-SoftLanding-v0"
+    name = study_name or f"{args.algo}-{args.env}"
     storage = optuna.storages.RDBStorage(url)
     before = _n_trials(optuna, storage, name)
     t0 = time.perf_counter()
@@ -660,6 +751,7 @@ def tune_search(
                 run_dir=str(run_dir),
                 freq=freq,
                 episodes=eval_episodes,
+                scales=scales,
             ),
             {"cpu": 1},
         )
@@ -688,8 +780,14 @@ def tune_search(
         "algo": args.algo,
         "study": name,
         "storage": url,
-        "objective": "P(Vk<=2) at x1 - 0.1 * min(max(fuel_same_speed_ratio - 1, 0), 1), "
-        f"validation set, {eval_episodes} scenarios (softland.sweeps.objective)",
+        "env": args.env,
+        "objective": "rank_key as one number: w + (p + g / N) / (N + 1), w the worst P(success) "
+        "over the scales, p P(success) at the lowest, g = 1 / (2 + fuel_same_speed_ratio) there "
+        f"(softland.sweeps.objective); validation set of {args.env}, N = {eval_episodes} "
+        f"scenarios at each of {', '.join(f'x{x:g}' for x in scales)}",
+        "evaluation": SearchScorer(
+            args.env, eval_episodes, split_hyperparams(args.algo, hp)["env_kwargs"], scales
+        ).describe(),
         "timesteps_per_trial": total,
         "eval_freq": freq,
         "trials_before": before,
@@ -727,14 +825,12 @@ def tune_search(
     }
     write_json(run_dir / "tune_report.json", strict_json(report), indent=2)
     if best is not None:
-        from softland_env import ENV_ID
-
         best_hp = apply_params(hp, best.params)
         header = (
             f"# softland tune: the recipe with trial {best.number} of study {name!r} "
             f"(score {best.value:.4f} after {total} steps per trial)\n"
         )
-        text = header + yaml.safe_dump({ENV_ID: best_hp}, sort_keys=False)
+        text = header + yaml.safe_dump({args.env: best_hp}, sort_keys=False)
         write_text(run_dir / "best.yml", text)
     return report
 
@@ -847,6 +943,7 @@ def tune_main(argv: Sequence[str]) -> int:
     import argparse
 
     from agents.train import TrainArgs
+    from softland_env import ENV_ID, ENV_IDS
 
     p = argparse.ArgumentParser(
         prog="softland tune",
@@ -857,11 +954,18 @@ def tune_main(argv: Sequence[str]) -> int:
     p.add_argument("--algo", choices=sorted(SEARCH_SPACES), default="ppo")
     p.add_argument("--trials", type=int, required=True, help="new trials in this run")
     p.add_argument(
+        "--env",
+        choices=ENV_IDS,
+        default=ENV_ID,
+        help="the env every trial trains on and is scored on (its validation sets; its entry of "
+        "the recipe; default %(default)s)",
+    )
+    p.add_argument(
         "--study-file",
         default=None,
         help="Optuna storage: an SQLite file (default OUTPUT_DIR/study.db) or a database URL",
     )
-    p.add_argument("--study-name", default=None, help="default <algo>-SoftLanding-v0")
+    p.add_argument("--study-name", default=None, help="default <algo>-<env>")
     p.add_argument(
         "--timesteps",
         type=int,
@@ -880,18 +984,31 @@ def tune_main(argv: Sequence[str]) -> int:
         default=None,
         help="steps between intermediate validation scores (default a quarter of the run)",
     )
-    p.add_argument("--eval-episodes", type=int, default=200)
-    p.add_argument("--output-dir", default=None, help="default runs/tune-<algo>")
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=SEARCH_EPISODES,
+        help="validation scenarios per scale of each intermediate score",
+    )
+    p.add_argument(
+        "--output-dir",
+        default=None,
+        help=f"default runs/tune-<algo> ({ENV_ID}), runs/tune-<algo>-<env> for another env",
+    )
     distributed_options(p)
     ns = p.parse_args(list(argv))
     try:
+        if ns.eval_episodes < 1:
+            raise ValueError(f"--eval-episodes must be >= 1, got {ns.eval_episodes}")
+        default_dir = f"runs/tune-{ns.algo}" + ("" if ns.env == ENV_ID else f"-{ns.env}")
         args = TrainArgs(
             algo=ns.algo,
+            env=ns.env,
             config=ns.config,
             total_timesteps=ns.timesteps,
             n_envs=ns.n_envs,
             seed=ns.seed,
-            output_dir=ns.output_dir or f"runs/tune-{ns.algo}",
+            output_dir=ns.output_dir or default_dir,
             progress=False,
         )
         report = tune_search(
@@ -921,6 +1038,8 @@ def tune_main(argv: Sequence[str]) -> int:
 
 __all__ = [
     "SCALES",
+    "SCORE_KEYS",
+    "SearchScorer",
     "aggregate",
     "format_seeds_report",
     "iqm",

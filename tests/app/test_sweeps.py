@@ -21,6 +21,8 @@ from softland.sweeps import (
     parse_seeds,
     stratified_bootstrap_ci,
 )
+from softland_env import env_params
+from softland_env.scoring import rank_key
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -66,15 +68,107 @@ def test_bootstrap_against_rliable_when_it_imports():
     assert hi == pytest.approx(ie["a"][1, 0], abs=0.01)
 
 
-def test_parse_seeds_and_objective():
+def test_parse_seeds():
     assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
     assert parse_seeds("0-2,7") == [0, 1, 2, 7] and parse_seeds("3") == [3]
     for bad in ("", "4-1", "a", "1,1", "-1"):
         with pytest.raises(ValueError):
             parse_seeds(bad)
-    assert objective({"p_soft_2": 1.0, "fuel_same_speed_ratio": 1.05}) == pytest.approx(0.995)
-    assert objective({"p_soft_2": 0.5, "fuel_same_speed_ratio": float("inf")}) == pytest.approx(0.4)
-    assert objective({"p_soft_2": 0.5, "fuel_same_speed_ratio": 0.9}) == 0.5
+
+
+def _random_summaries(rng, n, scales=(1.0, 3.0)):
+    """``{scale: summary}`` as the harness gives them on ``n`` episodes per scale: P(success) a
+    multiple of 1 / n, the fuel ratio at equal speed (sometimes inf), NaN mean when none landed."""
+    out = {}
+    for scale in scales:
+        k = int(rng.choice([0, n, rng.integers(0, n + 1), n - 1]))
+        ratio = float(rng.choice([np.inf, 1.0, rng.uniform(0.98, 1.3), 1.0 + 1e-6]))
+        mean = float(rng.choice([np.nan, rng.uniform(0, 20), 0.0]))
+        out[scale] = {
+            "episodes": n,
+            "p_success": k / n,
+            "fuel_same_speed_ratio": ratio,
+            "mean": mean,
+        }
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 20, 200, 1000])
+def test_objective_orders_exactly_as_rank_key(n):
+    """The search maximises the one ranking rule: objective(a) > objective(b) exactly when
+    rank_key(a) sorts before rank_key(b), and equal objectives for equal keys."""
+    rng = np.random.default_rng(n)
+    pool = [_random_summaries(rng, n) for _ in range(300)]
+    # ties on the first two keys, differing in fuel or mean only
+    base = pool[0]
+    for ratio in (1.0, 1.01, 1.5, np.inf):
+        for mean in (0.5, 3.0, np.nan):
+            tie = {"fuel_same_speed_ratio": ratio, "mean": mean}
+            pool.append({s: {**v, **tie} for s, v in base.items()})
+    keys = [rank_key(s) for s in pool]
+    values = [objective(s) for s in pool]
+    for i in range(len(pool)):
+        assert 0.0 <= values[i] <= 1.0 + 1.0 / n
+        assert values[i] == objective(pool[i], episodes=n)
+        for j in range(len(pool)):
+            if keys[i] < keys[j]:
+                assert values[i] > values[j], (pool[i], pool[j])
+            elif keys[i] == keys[j]:
+                assert values[i] == values[j]
+    # the value is the worst-case P(success), to within 1 / n
+    for s, v in zip(pool, values, strict=True):
+        worst = min(x["p_success"] for x in s.values())
+        assert worst <= v < worst + 1.0 / n
+    with pytest.raises(ValueError, match="episodes"):
+        objective({1.0: {"p_success": 0.5, "fuel_same_speed_ratio": 1.0}})
+    with pytest.raises(ValueError, match="episodes"):
+        objective({1.0: {**pool[0][1.0], "episodes": n}, 3.0: {**pool[0][3.0], "episodes": n + 1}})
+
+
+def test_search_scores_on_the_env_it_trains():
+    """A search on SoftLandingHard-v0 scores its trials on Hard's validation sets: Hard's settings,
+    Hard's dispersion (ignition delay and lag), the objective of Hard's summaries."""
+    pytest.importorskip("ray.tune")
+    from softland.registry import make_policy
+    from softland.sweeps import _report_callback
+    from softland_env import HARD_ENV_ID, HARD_PARAMS
+    from softland_env.harness import ScenarioSet
+
+    episodes = 30
+    callback = _report_callback(1000, episodes, {"max_time": 60.0}, None, HARD_ENV_ID)
+    scorer = callback.scorer
+    assert scorer.env_id == HARD_ENV_ID
+    sets = scorer.sets.sets
+    assert sorted(sets) == [1.0, 3.0]
+    for scale, one in sets.items():
+        assert one.env_id == HARD_ENV_ID and one.split == "validation"
+        assert one.params == HARD_PARAMS.replace(max_time=60.0)  # episode rules carried over
+        hard = ScenarioSet(HARD_ENV_ID, episodes, "validation", dispersion_scale=scale)
+        v0 = ScenarioSet("SoftLanding-v0", episodes, "validation", dispersion_scale=scale)
+        assert np.array_equal(one.scenarios, hard.scenarios)
+        assert not np.array_equal(one.scenarios, v0.scenarios)  # Hard draws delay and lag too
+        assert np.array_equal(one.fuel_bound, hard.fuel_bound)
+    assert {d["env_id"] for d in scorer.describe().values()} == {HARD_ENV_ID}
+    policy = make_policy("filtered-guidance", HARD_PARAMS, env_id=HARD_ENV_ID)
+    metrics = scorer(policy)
+    on_hard = {s: one.evaluate(policy).summary for s, one in sets.items()}
+    assert metrics["score"] == objective(on_hard)
+    assert metrics["p_success"] == on_hard[1.0]["p_success"]
+    assert metrics["p_success_worst"] == min(v["p_success"] for v in on_hard.values())
+    # the same policy scored as the old code scored it (v0's scenarios and settings) differs
+    v0_scorer = _report_callback(1000, episodes, {"max_time": 60.0}, None, "SoftLanding-v0").scorer
+    v0_params = env_params("SoftLanding-v0").replace(max_time=60.0)
+    assert all(one.params == v0_params for one in v0_scorer.sets.sets.values())
+    assert v0_scorer(policy) != metrics
+
+
+def test_tune_env_option():
+    pytest.importorskip("optuna")
+    from softland.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["tune", "--trials", "1", "--env", "SoftLanding-v9"])
+    assert exc.value.code == 2
 
 
 # -- on a local Ray cluster ------------------------------------------------------------------------
