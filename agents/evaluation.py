@@ -36,6 +36,7 @@ assert set(EVAL_CARRIED_SETTINGS) <= set(EnvParams.field_names()), "EnvParams re
 EVAL_SCALES = (1.0, 3.0)
 #: Summary keys written per evaluation and scale.
 EVAL_KEYS = (
+    "p_success",
     "p_soft_2",
     "p_soft_6",
     "mean",
@@ -50,8 +51,9 @@ EVAL_KEYS = (
 class ScenarioSets:
     """Scenarios of one split (default VALIDATION) at each of ``scales``, drawn with the env's own
     dispersion (on Hard the ignition delay and lag too), with their fuel bounds, flown as the
-    leaderboard flies them (same-speed fuel bound included). ``results(policy)`` gives the
-    harness results per scale; ``score(policy)`` their ``{scale: {key: value}}`` summaries (keys
+    leaderboard flies them (same-speed fuel bound included): one
+    :class:`softland_env.harness.ScenarioSet` per scale. ``results(policy)`` gives the harness
+    results per scale; ``score(policy)`` their ``{scale: {key: value}}`` summaries (keys
     :data:`EVAL_KEYS`), which :func:`rank_key` ranks directly. ``env_kwargs``: only the episode
     rules and reward weights are carried over (:data:`EVAL_CARRIED_SETTINGS`)."""
 
@@ -63,42 +65,19 @@ class ScenarioSets:
         env_id: str = ENV_ID,
         split: str = "validation",
     ) -> None:
-        from softland_env.bound import fuel_bound
-        from softland_env.harness import make_scenarios
+        from softland_env.harness import scale_sets
 
-        self.params = env_params(env_id)
-        self.env_kwargs = {
-            k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS
-        }
-        self.sets = {
-            float(s): make_scenarios(
-                n_episodes,
-                split=split,
-                dispersion_scale=float(s),
-                dispersion=dict(self.params.dispersion),
-            )
-            for s in scales
-        }
-        self.bounds = {s: fuel_bound(self.params, sc)[0] for s, sc in self.sets.items()}
+        carried = {k: v for k, v in dict(env_kwargs or {}).items() if k in EVAL_CARRIED_SETTINGS}
+        self.env_kwargs = carried
+        self.sets = scale_sets(env_id, scales, n_episodes, split, settings=carried)
+        self.params = next(iter(self.sets.values())).params
 
     def results(self, policy: Any) -> dict[float, Any]:
-        from softland_env.harness import evaluate
-
-        return {
-            scale: evaluate(
-                policy,
-                scenarios,
-                params=self.params,
-                fuel_bound=self.bounds[scale],
-                same_speed_bound=True,
-                env_kwargs=self.env_kwargs,
-            )
-            for scale, scenarios in self.sets.items()
-        }
+        return {scale: s.evaluate(policy) for scale, s in self.sets.items()}
 
     def score(self, policy: Any) -> dict[float, dict[str, float]]:
         return {
-            scale: {k: float(r.summary[k]) for k in EVAL_KEYS}
+            scale: {k: float(r.summary[k]) for k in EVAL_KEYS if k in r.summary}
             for scale, r in self.results(policy).items()
         }
 

@@ -276,18 +276,15 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             progress=not args.no_progress,
             env_id=env_id,
         )
-    from softland.leaderboard import FRONTIER_CLASSICAL, guidance_frontier
+    from baselines import frontier_policies
+    from softland.leaderboard import guidance_frontier
 
     frontiers = {
         env_id: guidance_frontier(
-            entries,
-            env_params(env_id),
-            episodes=args.episodes,
-            progress=not args.no_progress,
-            classical=FRONTIER_CLASSICAL[env_id],
+            entries, env_id, episodes=args.episodes, progress=not args.no_progress
         )
         for env_id, entries in sections.items()
-        if env_id in FRONTIER_CLASSICAL and not args.no_frontier
+        if frontier_policies(env_id) and not args.no_frontier
     }
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():

@@ -19,13 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from baselines import frontier_policies
 from softland import registry
 from softland_env import ENV_ID, env_params
-from softland_env.bound import fuel_bound
-from softland_env.harness import DEFAULT_EPISODES, evaluate, make_scenarios
+from softland_env.harness import DEFAULT_EPISODES, ScenarioSet, scale_sets
 from softland_env.io import atomic_write, write_json, write_text
-from softland_env.params import EnvParams
 from softland_env.scoring import rank_key as summary_rank_key
+from softland_env.scoring import success
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
 COLUMNS = (
@@ -55,7 +55,7 @@ class Entry:
 def default_entries(
     extra_paths: list[str] | None = None,
     include_agents: bool = True,
-    params: EnvParams | None = None,
+    params: Any = None,
     env_id: str = ENV_ID,
 ) -> list[Entry]:
     """An entry per policy of the registry (:func:`softland.registry.entries`) for ``env_id``,
@@ -87,36 +87,29 @@ def run_leaderboard(
     include_agents: bool = True,
     entries: list[Entry] | None = None,
     progress: bool = True,
-    params: EnvParams | None = None,
     env_id: str = ENV_ID,
+    settings: dict[str, Any] | None = None,
 ) -> list[Entry]:
     """Evaluate every entry on the env's test set at each dispersion scale; returns them ranked.
 
-    ``env_id``: a registered env (its settings are ``params`` unless given); the scenarios, the
-    policies and the fuel bound all use them.
+    ``env_id``: a registered env; ``settings``: overrides of its settings. The scenario sets
+    (:class:`softland_env.harness.ScenarioSet`), the policies and the fuel bounds all use them.
     """
-    params = params or env_params(env_id)
+    sets = scale_sets(env_id, scales, episodes, "test", settings=settings or {})
     if entries is None:
+        params = next(iter(sets.values())).params
         entries = default_entries(extra_paths, include_agents, params, env_id)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(entries) * len(scales), desc=f"leaderboard {env_id}", unit="eval")
-    for scale in scales:
-        scenarios = make_scenarios(
-            episodes, split="test", dispersion_scale=scale, dispersion=dict(params.dispersion)
-        )
-        bound, _ = fuel_bound(params, scenarios)
+    for scale, scenario_set in sets.items():
         for entry in entries:
-            sc = (
-                scenarios
-                if entry.scenario_transform is None
-                else entry.scenario_transform(scenarios)
-            )
-            b = bound if entry.scenario_transform is None else fuel_bound(params, sc)[0]
             t0 = time.perf_counter()
-            result = evaluate(entry.policy, sc, params=params, fuel_bound=b, same_speed_bound=True)
+            result = scenario_set.evaluate(
+                entry.policy, scenario_transform=entry.scenario_transform
+            )
             entry.seconds += time.perf_counter() - t0
             entry.results[scale] = result.summary
             entry.landing_speeds[scale] = result.records["landing_speed"]
@@ -127,12 +120,6 @@ def run_leaderboard(
     return sorted(entries, key=rank_key)
 
 
-#: Per env, the classical policies whose ignition margins trace the frontier, weakest first: the
-#: plain guidance does not land on Hard, the filtered guidance does; each with its two-phase burn.
-FRONTIER_CLASSICAL = {
-    "SoftLanding-v0": ("guidance", "two-phase-guidance"),
-    "SoftLandingHard-v0": ("filtered-guidance", "two-phase-filtered-guidance"),
-}
 #: Ignition margins of the guidance's trade-off curve (the tuned default is 0.93).
 FRONTIER_MARGINS = (0.85, 0.88, 0.9, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98, 0.99, 1.0)
 
@@ -168,36 +155,32 @@ class Frontier:
 
 def guidance_frontier(
     entries: list[Entry],
-    params: EnvParams,
+    env_id: str = ENV_ID,
     episodes: int = DEFAULT_EPISODES,
     margins: tuple[float, ...] = FRONTIER_MARGINS,
     progress: bool = False,
-    classical: tuple[str, ...] = ("guidance",),
+    classical: tuple[str, ...] | None = None,
 ) -> Frontier:
-    """Sweep the ignition margin of each of ``classical`` ("guidance", "two-phase-guidance", or
-    on the Hard tier, where the plain guidance does not land, "filtered-guidance" and
-    "two-phase-filtered-guidance") on the VALIDATION set (never the test set), and fly every
-    other ranked policy of ``entries`` on the same scenarios."""
-    if isinstance(classical, str):
+    """Sweep the ignition margin of each of ``classical`` (default: the env's frontier policies,
+    :func:`baselines.frontier_policies`: "guidance" and "two-phase-guidance" on v0, the filtered
+    ones on Hard, where the plain guidance does not land) on the VALIDATION set (never the test
+    set), and fly every other ranked policy of ``entries`` on the same scenarios."""
+    if classical is None:
+        classical = frontier_policies(env_id)
+    elif isinstance(classical, str):
         classical = (classical,)
     from baselines import classical as build
 
+    params = env_params(env_id)
     for name in classical:
         build(name, params)  # an unknown name raises here, before any flight
-    sets = {
-        scale: make_scenarios(
-            episodes, split="validation", dispersion_scale=scale, dispersion=dict(params.dispersion)
-        )
-        for scale in (1.0, 3.0)
-    }
-    bounds = {scale: fuel_bound(params, sc)[0] for scale, sc in sets.items()}
+    x1_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=1.0)
+    x3_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=3.0, bounds=False)
 
     def fly(policy: Any) -> tuple[float, float]:
-        x1 = evaluate(
-            policy, sets[1.0], params=params, fuel_bound=bounds[1.0], same_speed_bound=True
-        ).summary
-        x3 = evaluate(policy, sets[3.0], params=params, fuel_bound=bounds[3.0]).summary
-        return float(x1["fuel_same_speed_ratio"]), float(x3["p_soft_2"])
+        x1 = x1_set.evaluate(policy).summary
+        x3 = x3_set.evaluate(policy).summary
+        return float(x1["fuel_same_speed_ratio"]), success(x3)
 
     others = [
         e
@@ -387,7 +370,7 @@ def write_outputs(
         )
         paths["fuel" + suffix] = plots.plot_fuel_vs_soft(
             [
-                (e.name, sc, e.results[sc]["fuel_bound_ratio"], e.results[sc]["p_soft_2"])
+                (e.name, sc, e.results[sc]["fuel_bound_ratio"], success(e.results[sc]))
                 for e in entries
                 if e.kind != "reference"
                 for sc in scales

@@ -2,9 +2,9 @@
 SB3 models by path.
 
 The leaderboard ranks :func:`entries` and ``softland evaluate --policy NAME`` builds
-:func:`make_policy`; both read the specs below, so a policy is added in one place. The baselines
-are listed here; the shipped agents are whatever :func:`agents.available` finds in
-``agents/pretrained``.
+:func:`make_policy`; both read the specs below, and the CLI's help is :func:`policy_names`. The
+baselines are :data:`baselines.BASELINES` (a baseline is added there, once); the shipped agents are
+whatever :func:`agents.available` finds in ``agents/pretrained``, each in the env its card names.
 """
 
 from __future__ import annotations
@@ -17,15 +17,9 @@ from typing import Any
 import numpy as np
 
 import agents
-from baselines.filtered_guidance import FilteredGuidancePolicy, TwoPhaseFilteredGuidancePolicy
-from baselines.guidance import GuidancePolicy, TwoPhaseGuidancePolicy
-from baselines.lqr import LQRPolicy
-from baselines.open_loop import OpenLoopPolicy
+from baselines import BASELINES
 from softland.reproduction import without_mass_scatter
-from softland_env import ENV_ID, env_params
-from softland_env.params import EnvParams
-
-KINDS = ("baseline", "reference", "agent", "model")
+from softland_env import ENV_ID, env_params, family_of_id
 
 
 @dataclass(frozen=True)
@@ -41,43 +35,42 @@ class PolicySpec:
     name: str
     kind: str
     note: str
-    build: Callable[[EnvParams], Any]
+    build: Callable[[Any], Any]
     scenario_transform: Callable[[np.ndarray], np.ndarray] | None = None
     evaluable: bool = True  # can ``softland evaluate --policy NAME`` run it on given scenarios
+    family: str | None = None  # the env family it flies (None: any, e.g. a saved model)
+
+
+def _baseline_specs() -> tuple[PolicySpec, ...]:
+    """:data:`baselines.BASELINES` as leaderboard rows, with the study's reference case (case 3:
+    the LQR on scenarios without the mass deviation, an easier problem, listed but not ranked)
+    after the LQR."""
+    out: list[PolicySpec] = []
+    for b in BASELINES:
+        out.append(PolicySpec(b.name, "baseline", b.note, b.build, family=b.family))
+        if b.name == "lqr":
+            out.append(
+                PolicySpec(
+                    "lqr (no mass scatter)",
+                    "reference",
+                    "study case 3: easier scenarios, not ranked",
+                    b.build,
+                    without_mass_scatter,
+                    evaluable=False,
+                    family=b.family,
+                )
+            )
+    return tuple(out)
 
 
 #: The baselines and the study's reference case, in leaderboard order.
-BASELINES: tuple[PolicySpec, ...] = (
-    PolicySpec("open-loop", "baseline", "study case 1", OpenLoopPolicy),
-    PolicySpec("lqr", "baseline", "study case 2", LQRPolicy),
-    PolicySpec(
-        "lqr (no mass scatter)",
-        "reference",
-        "study case 3: easier scenarios, not ranked",
-        LQRPolicy,
-        without_mass_scatter,
-        evaluable=False,
-    ),
-    PolicySpec("guidance", "baseline", "ours", GuidancePolicy),
-    PolicySpec(
-        "filtered-guidance",
-        "baseline",
-        "ours: Kalman-filtered, anticipates delay and lag",
-        FilteredGuidancePolicy,
-    ),
-    PolicySpec(
-        "two-phase-guidance",
-        "baseline",
-        "ours: the guidance, minimum flow until the measured thrust says go",
-        TwoPhaseGuidancePolicy,
-    ),
-    PolicySpec(
-        "two-phase-filtered-guidance",
-        "baseline",
-        "ours: the filtered guidance with the two-phase burn",
-        TwoPhaseFilteredGuidancePolicy,
-    ),
-)
+BASELINE_SPECS: tuple[PolicySpec, ...] = _baseline_specs()
+
+
+def baselines_for(env_id: str) -> tuple[PolicySpec, ...]:
+    """The baselines (and reference) that fly ``env_id``'s family."""
+    family = family_of_id(env_id).name
+    return tuple(s for s in BASELINE_SPECS if s.family == family)
 
 
 def agent_env(stem: str) -> str:
@@ -131,10 +124,14 @@ def entries(
 ) -> list[PolicySpec]:
     """The leaderboard's policies for ``env_id``: the baselines (built with that env's settings),
     the shipped agents, then saved models by path."""
-    env_params(env_id)  # an unknown id raises, listing the known ones
-    specs = list(BASELINES)
+    family = family_of_id(env_id).name  # an unknown id raises, listing the known ones
+    specs = list(baselines_for(env_id))
     if include_agents:
-        specs += [_agent_spec(name, env_id) for name in agents.available()]
+        specs += [
+            _agent_spec(name, env_id)
+            for name in agents.available()
+            if family_of_id(agent_env(name)).name == family
+        ]
     specs += [_model_spec(path) for path in extra_paths or []]
     return specs
 
@@ -142,9 +139,14 @@ def entries(
 def policy_names(env_id: str = ENV_ID) -> tuple[str, ...]:
     """Names ``softland evaluate --env ENV --policy`` accepts (besides the path of a saved model):
     the baselines, the agents trained for that env, and ``name@env`` for any other shipped agent."""
+    family = family_of_id(env_id).name
     own = agents_for(env_id)
-    others = sorted(f"{name}@{env}" for env, name in _shipped() if env != env_id)
-    return tuple(s.name for s in BASELINES if s.evaluable) + tuple(own) + tuple(others)
+    others = sorted(
+        f"{name}@{env}"
+        for env, name in _shipped()
+        if env != env_id and family_of_id(env).name == family
+    )
+    return tuple(s.name for s in baselines_for(env_id) if s.evaluable) + tuple(own) + tuple(others)
 
 
 def _load_model(name_or_path: str) -> Any:
@@ -160,8 +162,7 @@ def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
     """What ``name_or_path`` names in ``env_id``, without building or loading it:
     ``("baseline", PolicySpec)``, ``("agent", file stem)`` or ``("model", path)``.
     ``ValueError`` for an unknown name, or an agent of another env asked for by its bare name."""
-    env_params(env_id)  # an unknown id raises, listing the known ones
-    for spec in BASELINES:
+    for spec in baselines_for(env_id):  # an unknown id raises, listing the known ones
         if spec.evaluable and spec.name == name_or_path:
             return "baseline", spec
     shipped = _shipped()
@@ -186,10 +187,10 @@ def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
     )
 
 
-def make_policy(name_or_path: str, stage: EnvParams | None = None, env_id: str = ENV_ID) -> Any:
-    """A policy with SB3's ``predict`` for ``env_id`` (built with ``stage``, default that env's
+def make_policy(name_or_path: str, params: Any = None, env_id: str = ENV_ID) -> Any:
+    """A policy with SB3's ``predict`` for ``env_id`` (built with ``params``, default that env's
     settings); ``ValueError`` for an unknown name or a bad model file (:func:`resolve_policy`)."""
     kind, target = resolve_policy(name_or_path, env_id)
     if kind == "baseline":
-        return target.build(stage or env_params(env_id))
+        return target.build(params if params is not None else env_params(env_id))
     return _load_model(target)

@@ -189,8 +189,8 @@ def test_leaderboard_bytes_do_not_depend_on_the_command_line(tmp_path, capsys):
 def test_leaderboard_entries_come_from_the_registry():
     specs = registry.entries()
     names = [s.name for s in specs]
-    n = len(registry.BASELINES)
-    assert names[:n] == [s.name for s in registry.BASELINES]
+    n = len(registry.BASELINE_SPECS)
+    assert names[:n] == [s.name for s in registry.BASELINE_SPECS]
     assert names[:4] == ["open-loop", "lqr", "lqr (no mass scatter)", "guidance"]
     assert "filtered-guidance" in names[:n]
     # the shipped agents, asked of the agents package: by name in their own env, else name@env
@@ -236,21 +236,14 @@ def test_registry_names_and_unknown_policy():
     assert not hasattr(registry, "AGENT_NAMES"), "a second list of agent names"
 
 
-def test_leaderboard_passes_its_settings_to_the_bound_and_the_policies(monkeypatch):
-    seen = []
-    real = leaderboard.fuel_bound
-
-    def spy(params, scenarios):
-        seen.append(params)
-        return real(params, scenarios)
-
-    monkeypatch.setattr(leaderboard, "fuel_bound", spy)
+def test_leaderboard_passes_its_settings_to_the_bound_and_the_policies():
+    kwargs = {"episodes": 4, "scales": (1.0,), "include_agents": False, "progress": False}
+    ranked = leaderboard.run_leaderboard(**kwargs, settings={"exhaust_velocity": 2800.0})
+    plain = {e.name: e for e in leaderboard.run_leaderboard(**kwargs)}
     params = EnvParams().replace(exhaust_velocity=2800.0)
-    ranked = leaderboard.run_leaderboard(
-        episodes=4, scales=(1.0,), include_agents=False, progress=False, params=params
-    )
-    assert seen and all(p is params for p in seen)
     assert all(e.policy.stage == params for e in ranked)
+    for e in ranked:  # a higher exhaust velocity lowers the perfect-knowledge bound
+        assert e.results[1.0]["fuel_bound_mean"] < plain[e.name].results[1.0]["fuel_bound_mean"]
 
 
 # -- layers: softland > agents > baselines > softland_env ------------------------------------------
