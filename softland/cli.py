@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from softland_env import ENV_ID, ENV_IDS, env_params
+from softland_env import ENV_ID, ENV_IDS, env_params, family_of_id
 from softland_env.io import strict_json
 
 
@@ -85,9 +85,12 @@ def _check_seed(seed: int | None) -> None:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    """``softland evaluate``: one batch on a :class:`softland_env.harness.ScenarioSet` of the env
+    (or a scenario file), scored with the env's fuel bounds (zero-speed and same-speed) where its
+    family has one: the summary the leaderboard ranks, ``p_success`` and
+    ``fuel_same_speed_ratio`` included."""
     from softland.registry import make_policy
-    from softland_env.bound import fuel_bound
-    from softland_env.harness import evaluate, load_scenario_file, make_scenarios
+    from softland_env.harness import ScenarioSet, evaluate, load_scenario_file
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
@@ -102,27 +105,34 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.resume or args.fuel_bound:
         flag = "--resume" if args.resume else "--fuel-bound"
         raise UserError(f"{flag} needs --backend local or ray")
-    params = env_params(args.env)
+    family = family_of_id(args.env)
+    progress = not args.json and not args.no_progress
     if args.scenario_file:
-        scenarios = load_scenario_file(args.scenario_file)
+        params = env_params(args.env)
+        scenarios = load_scenario_file(args.scenario_file, family)
+        policy = make_policy(args.policy, params, env_id=args.env)
+        bound = family.fuel_bound(params, scenarios)[0] if family.fuel_bound else None
+        result = evaluate(
+            policy,
+            scenarios,
+            env_id=args.env,
+            fuel_bound=bound,
+            same_speed_bound=True,
+            noise_seed=args.noise_seed,
+            progress=progress,
+        )
     else:
-        scenarios = make_scenarios(
+        scenario_set = ScenarioSet(
+            args.env,
             args.episodes,
-            split=args.split,
+            args.split,
             seed=args.seed,
             dispersion_scale=args.dispersion_scale,
-            dispersion=dict(params.dispersion),
+            noise_seed=args.noise_seed,
         )
-    policy = make_policy(args.policy, params, env_id=args.env)
-    bound, _ = fuel_bound(params, scenarios)
-    result = evaluate(
-        policy,
-        scenarios,
-        params=params,
-        fuel_bound=bound,
-        noise_seed=args.noise_seed,
-        progress=not args.json and not args.no_progress,
-    )
+        scenario_set.scenarios  # noqa: B018  # a bad dispersion raises here, before any work
+        policy = make_policy(args.policy, scenario_set.params, env_id=args.env)
+        result = scenario_set.evaluate(policy, progress=progress)
     result.meta.update(
         {
             "policy": args.policy,
@@ -142,23 +152,45 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(strict_json(s), default=_json_default))
     else:
-        print(f"policy {args.policy}: {s['episodes']} episodes")
-        print(
+        print(_summary_text(args.policy, s, family))
+    return 0
+
+
+def _summary_text(policy: str, s: dict[str, Any], family: Any) -> str:
+    """The summary of ``softland evaluate`` as a few lines of text."""
+    from softland_env.summary import stats_of
+
+    lines = [f"policy {policy}: {s['episodes']} episodes ({s['landed']} landed)"]
+    if s["landed"]:
+        lines.append(
             f"  landing speed: mean {s['mean']:.3f} m/s (95 % CI {s['mean_ci95'][0]:.3f}-"
             f"{s['mean_ci95'][1]:.3f}), std {s['std']:.3f}, skewness {s['skewness']:.3f}, "
             f"excess kurtosis {s['excess_kurtosis']:.3f}, 99th pct {s['p99']:.3f}"
         )
-        for key, thr in (("p_soft_2", 2), ("p_soft_6", 6)):
-            lo, hi = s[key + "_ci95"]
-            print(
-                f"  P(Vk <= {thr} m/s): {100 * s[key]:.2f} % "
-                f"(95 % CI {100 * lo:.2f}-{100 * hi:.2f})"
-            )
-        print(
-            f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg, "
-            f"{s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
+    for stat in stats_of(family):
+        if stat.reduce != "rate":
+            lines.append(f"  {stat.doc}: {s[stat.key]:.4g}")
+            continue
+        lo, hi = s[stat.key + "_ci95"]
+        if stat.key == "p_success":
+            label = "P(success)"
+        elif "<=" in stat.column and stat.column.startswith("landing_speed"):
+            label = f"P(Vk <= {stat.column.partition('<=')[2]} m/s)"
+        else:
+            label = stat.key
+        lines.append(
+            f"  {label}: {100 * s[stat.key]:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f})"
         )
-    return 0
+    fuel = f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg"
+    if "fuel_bound_ratio" in s:
+        fuel += f", {s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
+    lines.append(fuel)
+    if "fuel_same_speed_ratio" in s:
+        lines.append(
+            f"  fuel at equal landing speed: {s['fuel_same_speed_ratio']:.4f} x the bound of a "
+            "touchdown at the speed reached"
+        )
+    return "\n".join(lines)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
