@@ -160,7 +160,8 @@ def _load_model(name_or_path: str) -> Any:
 
 def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
     """What ``name_or_path`` names in ``env_id``, without building or loading it:
-    ``("baseline", PolicySpec)``, ``("agent", file stem)`` or ``("model", path)``.
+    ``("baseline", PolicySpec)``, ``("agent", file stem)``, ``("model", path)`` or
+    ``("factory", "module:function")`` (a user's policy factory, imported when built).
     ``ValueError`` for an unknown name, or an agent of another env asked for by its bare name."""
     for spec in baselines_for(env_id):  # an unknown id raises, listing the known ones
         if spec.evaluable and spec.name == name_or_path:
@@ -181,10 +182,28 @@ def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
         )
     if name_or_path.endswith(".zip") or Path(name_or_path).exists():
         return "model", name_or_path
+    module, colon, attr = name_or_path.partition(":")
+    if colon and module and attr.isidentifier():
+        return "factory", name_or_path
     raise ValueError(
-        f"unknown policy {name_or_path!r} for {env_id}: use one of {list(policy_names(env_id))} "
-        "or the path of a saved SB3 model (.zip)"
+        f"unknown policy {name_or_path!r} for {env_id}: use one of {list(policy_names(env_id))}, "
+        "the path of a saved SB3 model (.zip), or MODULE:FACTORY (a function of the env's "
+        "settings that returns a policy)"
     )
+
+
+def _factory(spec: str) -> Callable[[Any], Any]:
+    """``module:function``, imported: a user's own policy factory, called with the settings."""
+    import importlib
+
+    module, _, attr = spec.partition(":")
+    try:
+        factory = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"policy {spec!r}: cannot import {attr!r} from {module!r} ({exc})") from None
+    if not callable(factory):
+        raise ValueError(f"policy {spec!r}: {attr!r} is not callable")
+    return factory
 
 
 def make_policy(name_or_path: str, params: Any = None, env_id: str = ENV_ID) -> Any:
@@ -193,4 +212,6 @@ def make_policy(name_or_path: str, params: Any = None, env_id: str = ENV_ID) -> 
     kind, target = resolve_policy(name_or_path, env_id)
     if kind == "baseline":
         return target.build(params if params is not None else env_params(env_id))
+    if kind == "factory":
+        return _factory(target)(params if params is not None else env_params(env_id))
     return _load_model(target)
