@@ -23,7 +23,7 @@ from baselines import frontier_policies
 from softland import registry
 from softland_env import ENV_ID, env_params
 from softland_env.harness import DEFAULT_EPISODES, ScenarioSet, scale_sets
-from softland_env.io import atomic_write, write_json, write_text
+from softland_env.io import atomic_write, stored_figure, stored_figures, write_json, write_text
 from softland_env.scoring import rank_key as summary_rank_key
 from softland_env.scoring import success
 
@@ -344,7 +344,7 @@ def write_outputs(
                             e.name,
                             e.kind,
                             scale,
-                            *[repr(float(s.get(c, math.nan))) for c in COLUMNS],
+                            *[stored_figure(c, float(s.get(c, math.nan))) for c in COLUMNS],
                             e.note,
                         ]
                     )
@@ -352,10 +352,12 @@ def write_outputs(
     atomic_write(paths["csv"], write_csv)
     write_json(
         paths["json"],
-        {
-            env_id: {e.name: {str(k): v for k, v in e.results.items()} for e in entries}
-            for env_id, entries in sections.items()
-        },
+        stored_figures(
+            {
+                env_id: {e.name: {str(k): v for k, v in e.results.items()} for e in entries}
+                for env_id, entries in sections.items()
+            }
+        ),
         indent=2,
         sort_keys=True,
     )

@@ -104,9 +104,53 @@ def write_json(path: str | os.PathLike, obj: Any, **dump_kwargs: Any) -> Path:
     return atomic_write(path, lambda f: json.dump(obj, f, **dump_kwargs))
 
 
+#: Significant digits of a stored mean (Monte Carlo means of 10^3 episodes carry 3 or 4) and
+#: decimals of a stored probability (rates of 10^3 episodes are exact at 3).
+MEAN_DIGITS = 5
+PROBABILITY_DECIMALS = 4
+
+
+def stored_figure(key: str, value: float) -> float:
+    """``value`` at the precision it carries: a probability (a key ``p_*``, its interval
+    ``p_*_ci95``) to :data:`PROBABILITY_DECIMALS` decimals, anything else to
+    :data:`MEAN_DIGITS` significant digits; NaN and infinities as they are."""
+    if not math.isfinite(value) or value == 0.0:
+        return value
+    if key.startswith("p_"):
+        return round(value, PROBABILITY_DECIMALS)
+    return float(f"{value:.{MEAN_DIGITS}g}")
+
+
+def stored_figures(obj: Any, key: str = "") -> Any:
+    """A copy of a summary (nested dicts and lists of figures) with every float at its stored
+    precision (:func:`stored_figure`, by the key it is found under); integers, flags and strings
+    as they are. Files written this way are the same on any machine whose last bits differ."""
+    if isinstance(obj, dict):
+        return {
+            k: stored_figures(v, str(k) if not key.startswith("p_") else key)
+            for k, v in obj.items()
+        }
+    if isinstance(obj, (list, tuple)):
+        return [stored_figures(v, key) for v in obj]
+    if isinstance(obj, bool) or not isinstance(obj, float):
+        return obj
+    return stored_figure(key, obj)
+
+
+#: Metadata matplotlib would write (its version; a date in PDF and SVG), left out so a rerun
+#: elsewhere writes the same bytes.
+_NO_METADATA = {
+    ".png": {"Software": None},
+    ".pdf": {"Creator": None, "Producer": None, "CreationDate": None},
+    ".svg": {"Creator": None, "Date": None},
+}
+
+
 def save_figure(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> Path:
-    """Save a matplotlib figure all or nothing (the format is taken from ``path``'s suffix)."""
+    """Save a matplotlib figure all or nothing (the format is taken from ``path``'s suffix),
+    without a timestamp or a version in its metadata."""
     path = Path(path)
+    savefig_kwargs.setdefault("metadata", _NO_METADATA.get(path.suffix.lower(), {}))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temporary(path, suffix=path.suffix)
     try:
