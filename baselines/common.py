@@ -28,12 +28,12 @@ class Measurements:
 def decode(obs: np.ndarray, stage: EnvParams) -> Measurements:
     o = np.asarray(obs, dtype=np.float64)
     return Measurements(
-        altitude=o[:, 0] * stage.initial_altitude,
-        speed=o[:, 1] * tr.SPEED_SCALE,
-        specific_force=o[:, 2] * tr.ACCEL_SCALE,
-        flow=o[:, 3] * stage.max_flow,
-        fuel_used=o[:, 4] * tr.FUEL_SCALE,
-        ignitions_left=o[:, 5],
+        altitude=o[:, tr.O_ALTITUDE] * stage.initial_altitude,
+        speed=o[:, tr.O_SPEED] * tr.SPEED_SCALE,
+        specific_force=o[:, tr.O_ACCELEROMETER] * tr.ACCEL_SCALE,
+        flow=o[:, tr.O_THROTTLE] * stage.max_flow,
+        fuel_used=o[:, tr.O_FUEL_USED] * tr.FUEL_SCALE,
+        ignitions_left=o[:, tr.O_IGNITIONS_LEFT],
     )
 
 

@@ -76,6 +76,8 @@ class EnvFamily:
     scenario_keys: tuple[str, ...]
     #: Named slots of a state row (``{"altitude": 0, ...}``).
     state_slots: Mapping[str, int]
+    #: Named slots of an observation (``{"altitude": 0, ...}``).
+    observation_slots: Mapping[str, int]
     n_physical: int
     n_obs: int
     action_dim: int

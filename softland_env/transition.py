@@ -2,7 +2,7 @@
 
 The single env (:class:`softland_env.env.SoftLandingEnv`) calls :func:`env_step` and
 :func:`observe` on one state row; every batched front end (the vector env, the SB3 VecEnv and the
-harness, all through :class:`softland_env.batch.StageBatch`) calls :func:`step_rows` on N rows
+harness, all through :class:`softland_env.batch.EnvBatch`) calls :func:`step_rows` on N rows
 (the same functions, inlined), with a mask of the rows still flying. All of them therefore run the
 same code, compiled by numba when it is installed.
 
@@ -107,6 +107,15 @@ SPEED_SCALE = 200.0  # m/s
 ACCEL_SCALE = 50.0  # m/s^2
 FUEL_SCALE = 2000.0  # kg
 STOPPING_DECEL_CAP = 500.0  # m/s^2
+
+# Observation slots (the env docstring's Observation Space table).
+O_ALTITUDE = 0  # h / initial_altitude
+O_SPEED = 1  # v / SPEED_SCALE, downward
+O_ACCELEROMETER = 2  # (thrust + drag) / m / ACCEL_SCALE, up
+O_THROTTLE = 3  # flow / max_flow (0: engine off)
+O_FUEL_USED = 4  # fuel burned / FUEL_SCALE
+O_IGNITIONS_LEFT = 5  # ignitions left / max_ignitions
+O_STOPPING_DECEL = 6  # v^2 / (2 max(h, 1 m)) / ACCEL_SCALE, capped
 N_OBS = 7
 
 
@@ -433,18 +442,18 @@ def observe(state, cfg, out):
 @njit_inline
 def _write_observation(state, cfg, out, h, v, f):
     # multiplications by reciprocals: divisions were a third of the per-env cost of a vector step
-    out[0] = h * cfg[C_INV_ALTITUDE_SCALE]
-    out[1] = v * _INV_SPEED_SCALE
-    out[2] = f * _INV_ACCEL_SCALE
-    out[3] = state[S_FLOW] * cfg[C_INV_MAX_FLOW]
-    out[4] = state[S_FUEL_USED] * _INV_FUEL_SCALE
-    out[5] = state[S_IGNITIONS_LEFT] * cfg[C_INV_MAX_IGNITIONS]
+    out[O_ALTITUDE] = h * cfg[C_INV_ALTITUDE_SCALE]
+    out[O_SPEED] = v * _INV_SPEED_SCALE
+    out[O_ACCELEROMETER] = f * _INV_ACCEL_SCALE
+    out[O_THROTTLE] = state[S_FLOW] * cfg[C_INV_MAX_FLOW]
+    out[O_FUEL_USED] = state[S_FUEL_USED] * _INV_FUEL_SCALE
+    out[O_IGNITIONS_LEFT] = state[S_IGNITIONS_LEFT] * cfg[C_INV_MAX_IGNITIONS]
     stopping = 0.0
     if v > 0.0:
         stopping = v * v / (2.0 * max(h, 1.0))
         if stopping > STOPPING_DECEL_CAP:
             stopping = STOPPING_DECEL_CAP
-    out[6] = stopping * _INV_ACCEL_SCALE
+    out[O_STOPPING_DECEL] = stopping * _INV_ACCEL_SCALE
 
 
 @njit

@@ -30,6 +30,13 @@ STATE_SLOTS: dict[str, int] = {
     if name.startswith("S_") and isinstance(value, int)
 }
 
+#: Named slots of an observation (the ``O_*`` constants of :mod:`softland_env.transition`).
+OBSERVATION_SLOTS: dict[str, int] = {
+    name[2:].lower(): value
+    for name, value in vars(tr).items()
+    if name.startswith("O_") and isinstance(value, int)
+}
+
 #: The end-of-episode records: floats (from state slots), then flags.
 RECORD_COLUMNS = (
     RecordColumn("landing_speed", "float", "m/s", "speed at touchdown, NaN if not landed"),
@@ -112,6 +119,7 @@ VERTICAL = register_family(
         kernels=tr,
         scenario_keys=SCENARIO_KEYS,
         state_slots=STATE_SLOTS,
+        observation_slots=OBSERVATION_SLOTS,
         n_physical=tr.N_PARAMS,
         n_obs=tr.N_OBS,
         action_dim=1,

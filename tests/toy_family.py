@@ -206,6 +206,7 @@ TOY = register_family(
         kernels=Kernels,
         scenario_keys=SCENARIO_KEYS,
         state_slots={"altitude": S_H, "speed": S_V, "fuel_used": S_FUEL, "time": S_TIME},
+        observation_slots={"altitude": 0, "speed": 1, "fuel_used": 2},
         n_physical=1,
         n_obs=3,
         action_dim=2,
