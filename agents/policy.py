@@ -268,6 +268,10 @@ class InferencePolicy:
         self.clip_obs = float(clip_obs)
         self.action_transform = _check_transform(action_transform)
         self.vecnormalize = vecnormalize  # kept for save(); only its statistics are used here
+        from agents.exact import exact_actor
+
+        #: The deterministic actions in float64 (:mod:`agents.exact`), or None: SB3's predict.
+        self.exact: Any = exact_actor(model.policy)
 
     @classmethod
     def from_model(
@@ -302,7 +306,12 @@ class InferencePolicy:
         k = self.frame_stack
         if k > 1:  # the recurrent state is the stack, rebuilt as VecFrameStack builds it
             state = stack_frames(state, observation, episode_start, k)
-            actions, _ = self.model.predict(self.normalize(state), deterministic=deterministic)
+            if deterministic and self.exact is not None:
+                actions = self.exact(self.normalize(state))
+            else:
+                actions, _ = self.model.predict(self.normalize(state), deterministic=deterministic)
+        elif deterministic and self.exact is not None and state is None:
+            actions = self.exact(self.normalize(observation))
         else:
             actions, state = self.model.predict(
                 self.normalize(observation),
