@@ -6,8 +6,9 @@ interrupted campaign resumes where it stopped. The result is the same, number fo
 the backend, the number of workers or the shard size.
 
 Scenarios. Scenario ``i`` of a campaign is row ``i % BLOCK_SIZE`` of block ``b = i // BLOCK_SIZE``,
-and block ``b`` is ``make_scenarios(BLOCK_SIZE, seed=[seed, b], ...)``: the harness's own sampler
-on the generator ``np.random.default_rng([seed, b])`` (``seed``: the split's seed of
+and block ``b`` is ``make_scenarios(BLOCK_SIZE, seed=[seed, b], env_id=..., ...)``: the harness's
+own sampler for the env's family (its scenario variables, the env's own dispersion) on the
+generator ``np.random.default_rng([seed, b])`` (``seed``: the split's seed of
 :data:`softland_env.harness.SPLIT_SEEDS`, or the one given). The last block of a campaign whose
 size is not a multiple of ``BLOCK_SIZE`` holds the first rows of its block (the sampler draws a
 prefix-stable stream). So scenario ``i`` depends only on (split or seed, ``i``, dispersion), not
@@ -16,19 +17,27 @@ on the campaign's size. With noisy sensors, episode ``i`` flies the noise of see
 1000-scenario test set of the leaderboard (a different stream of the same seed).
 
 Work. A block is the unit of computation: it is flown as one batch by
-:func:`softland_env.harness.evaluate` in one process, and reduced there to a few exact statistics
-(:data:`STAT_FIELDS`) and its landing speeds as float32. A shard is ``shard_size / BLOCK_SIZE``
+:func:`softland_env.harness.evaluate` in one process, and its full records (every record column of
+the family, the fuel bounds with ``fuel_bound=True``) are reduced there to one row of mergeable
+sums, :func:`softland_env.summary.partials` (columns :func:`softland_env.summary.partial_fields`),
+and its landing speeds as float32. A shard is ``shard_size / BLOCK_SIZE``
 consecutive blocks: the unit of scheduling (one Ray task) and of storage (one file, written
 atomically). Statistics are merged block by block in block order, so the shard split and the
 order in which shards finish change nothing.
 
-Aggregation. Counts are exact integers. The landing speed's mean and central moments (to the
-fourth) are merged with Pébay's pairwise formulas (Chan et al. for the first two), in block order;
-sums (fuel, return, fuel / bound) are added with ``math.fsum`` (exactly rounded). Quantiles are
-exact order statistics of the float32 landing speeds (relative rounding <= 2**-24 = 6e-8, i.e.
+Aggregation. The summary is :func:`softland_env.summary.from_partials` of the blocks' rows, in
+block order: the harness's own statistics, so a campaign's summary is the harness's on the same
+scenarios up to float rounding. Counts are exact integers. The landing speed's mean and central
+moments (to the fourth) are merged with Pébay's pairwise formulas, in block order; sums (fuel,
+return, fuel / bound) are added with ``math.fsum`` (exactly rounded). Quantiles (and, up to
+:data:`softland_env.summary.BOOTSTRAP_MAX_VALUES` landed episodes, the bootstrap interval of the
+mean) are computed from the float32 landing speeds (relative rounding <= 2**-24 = 6e-8, i.e.
 under 2e-6 m/s below 30 m/s, far under the sampling error of any quantile at any campaign size),
-kept in one array of 4 bytes per episode: 40 MB at 10**7 episodes. The thresholds of
-P(Vk <= 2), P(Vk <= 6) are counted on the float64 speeds in the worker.
+kept in one array of 4 bytes per episode: 40 MB at 10**7 episodes. The rates (P(success),
+P(Vk <= 2), P(Vk <= 6)) are counted on the float64 records in the worker. To the summary the
+campaign adds, for each rate, the count and share of the episodes that miss it and the exact
+one-sided 95 % upper bound of that share (Clopper-Pearson,
+:func:`softland_env.summary.clopper_pearson_upper`), and the worst episodes.
 
 Backends. ``local``: the blocks one after another in this process (the harness's threaded kernel
 where it uses it). ``ray``: one Ray task per shard (``num_cpus=1``; numba and torch on one thread;
@@ -54,13 +63,19 @@ from typing import Any
 
 import numpy as np
 
-from softland_env import ENV_ID, env_params
+from softland_env import ENV_ID
 from softland_env import __version__ as SOFTLAND_VERSION
-from softland_env.bound import fuel_bound as bound_fuel
-from softland_env.config import validate_dispersion
-from softland_env.harness import QUANTILES, SPLIT_SEEDS, evaluate, make_scenarios, wilson_interval
+from softland_env.family import EnvFamily, env_params, family_of_id, resolve
+from softland_env.harness import SPLIT_SEEDS, evaluate, make_scenarios
 from softland_env.io import atomic_write, strict_json, write_json
-from softland_env.params import EnvParams
+from softland_env.summary import (
+    BOOTSTRAP_MAX_VALUES,
+    clopper_pearson_upper,
+    from_partials,
+    partial_fields,
+    partials,
+    stats_of,
+)
 
 #: Scenarios per block (the unit of computation and of merging). Part of a campaign's definition:
 #: scenario ``i`` is row ``i % BLOCK_SIZE`` of block ``i // BLOCK_SIZE``.
@@ -69,162 +84,16 @@ BLOCK_SIZE = 5000
 DEFAULT_SHARD_SIZE = 50_000
 #: Ray task retries after a worker process dies (system failures; exceptions are not retried).
 DEFAULT_MAX_RETRIES = 3
-#: The on-disk format of ``campaign.json`` and the shard files.
-FORMAT = 1
-
-#: Per-block statistics, one float64 each (counts are exact below 2**53).
-STAT_FIELDS = (
-    "episodes",  # scenarios flown
-    "landed",  # touched down before the time limit
-    "soft_2",  # landed with Vk <= 2 m/s
-    "soft_6",  # landed with Vk <= 6 m/s
-    "v_mean",  # landing speed of the landed: mean
-    "v_m2",  # sums of (v - mean)**p, p = 2, 3, 4
-    "v_m3",
-    "v_m4",
-    "v_max",
-    "fuel_sum",
-    "fuel_max",
-    "return_sum",
-    "bound_sum",  # with fuel_bound=True, else 0
-    "ratio_sum",  # sum of fuel / bound, with fuel_bound=True, else 0
-)
-_F = {name: j for j, name in enumerate(STAT_FIELDS)}
-#: z of the two-sided 95 % normal interval
-_Z95 = 1.959963984540054
+#: The on-disk format of ``campaign.json`` and the shard files. 2: a shard's ``stats`` are the
+#: rows of :func:`softland_env.summary.partials` (1: the campaign's own 14 columns).
+FORMAT = 2
+#: The name of the rare event of each rate of the summary: the episodes that miss it (``n_<name>``,
+#: ``p_<name>``, ``p_<name>_upper95``). A family's other rates ``p_X`` give ``not_X``.
+RARE_EVENTS = {"p_success": "failure", "p_soft_2": "over_2", "p_soft_6": "over_6"}
 
 
 class CampaignError(RuntimeError):
     """A campaign that cannot run as asked (mismatched resume folder, mismatched workers, ...)."""
-
-
-# -- the rare-event bound --------------------------------------------------------------------------
-
-
-def _log_gamma_correction(x: float) -> float:
-    """lgamma(x) - Stirling's (x - 1/2) log x - x + log sqrt(2 pi), for x >= 10 (error < 1e-16)."""
-    x2 = 1.0 / (x * x)
-    return (
-        1.0
-        / x
-        * (
-            1 / 12
-            - x2
-            * (1 / 360 - x2 * (1 / 1260 - x2 * (1 / 1680 - x2 * (1 / 1188 - x2 * 691 / 360360))))
-        )
-    )
-
-
-def _log_beta(a: float, b: float) -> float:
-    """log B(a, b), accurate for large arguments (no cancellation of lgamma(a + b) ~ 1e8)."""
-    p, q = min(a, b), max(a, b)
-    if p >= 10.0:
-        corr = _log_gamma_correction(p) + _log_gamma_correction(q) - _log_gamma_correction(p + q)
-        return (
-            -0.5 * math.log(q)
-            + 0.5 * math.log(2 * math.pi)
-            + corr
-            + (p - 0.5) * math.log(p / (p + q))
-            + q * math.log1p(-p / (p + q))
-        )
-    if q >= 10.0:
-        corr = _log_gamma_correction(q) - _log_gamma_correction(p + q)
-        return (
-            math.lgamma(p) + corr + p - p * math.log(p + q) + (q - 0.5) * math.log1p(-p / (p + q))
-        )
-    return math.lgamma(p) + math.lgamma(q) - math.lgamma(p + q)
-
-
-def _beta_cf(a: float, b: float, x: float) -> float:
-    """The continued fraction of the incomplete beta function (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 100_000):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-16:
-            return h
-    raise ArithmeticError(
-        f"incomplete beta: no convergence for a={a}, b={b}, x={x}"
-    )  # pragma: no cover
-
-
-def beta_cdf(x: float, a: float, b: float) -> float:
-    """The regularized incomplete beta function I_x(a, b): the Beta(a, b) distribution function."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    front = math.exp(a * math.log(x) + b * math.log1p(-x) - _log_beta(a, b))
-    if x < (a + 1.0) / (a + b + 2.0):
-        return front * _beta_cf(a, b, x) / a
-    return 1.0 - front * _beta_cf(b, a, 1.0 - x) / b
-
-
-def _beta_pdf(x: float, a: float, b: float) -> float:
-    return math.exp((a - 1.0) * math.log(x) + (b - 1.0) * math.log1p(-x) - _log_beta(a, b))
-
-
-def clopper_pearson_upper(failures: int, n: int, confidence: float = 0.95) -> float:
-    """The exact one-sided upper confidence bound of a binomial rate (Clopper-Pearson).
-
-    The ``p`` for which ``failures`` or fewer in ``n`` has probability ``1 - confidence``: the
-    ``confidence`` quantile of Beta(failures + 1, n - failures). For 0 failures, in closed form,
-    ``1 - (1 - confidence)**(1 / n)`` (about 3 / n at 95 %: the "rule of three"); 1 for n failures.
-    Solved here by safeguarded Newton steps on the incomplete beta function (no scipy needed).
-    """
-    if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    if not (isinstance(failures, (int, np.integer)) and 0 <= failures <= n):
-        raise ValueError(f"failures must be an integer in [0, n], got {failures!r}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
-    k, n = int(failures), int(n)
-    if k == n:
-        return 1.0
-    if k == 0:
-        return -math.expm1(math.log1p(-confidence) / n)
-    a, b = k + 1.0, float(n - k)
-    lo, hi = k / n, 1.0  # the bound lies above the observed rate
-    # start: the Wilson upper limit (one-sided z), inside the bracket
-    z = 1.6448536269514722
-    p = k / n
-    x = min(
-        0.999999,
-        (p + z * z / (2 * n) + z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)))
-        / (1 + z * z / n),
-    )
-    x = max(x, lo + (hi - lo) * 1e-3)
-    for _ in range(200):
-        f = beta_cdf(x, a, b) - confidence
-        if f > 0:
-            hi = x
-        else:
-            lo = x
-        pdf = _beta_pdf(x, a, b)
-        step = f / pdf if pdf > 0 else math.inf
-        new = x - step
-        if not (lo < new < hi):
-            new = 0.5 * (lo + hi)
-        if abs(new - x) <= 1e-15 * x or hi - lo <= 1e-16 * hi:
-            return new
-        x = new
-    return x  # pragma: no cover
 
 
 # -- campaign definition ---------------------------------------------------------------------------
@@ -237,8 +106,11 @@ def block_scenarios(
     seed: int,
     dispersion_scale: float = 1.0,
     dispersion: Mapping[str, float] | None = None,
+    env_id: str | None = None,
 ) -> np.ndarray:
-    """Block ``block`` of a campaign of seed ``seed``: its first ``count`` scenarios, (count, 7)."""
+    """Block ``block`` of a campaign of seed ``seed``: its first ``count`` scenarios, an
+    (count, K) array in the family's scenario order (:func:`softland_env.harness.make_scenarios`
+    with ``env_id``; ``dispersion`` as there, default the family's default settings')."""
     if not 1 <= count <= BLOCK_SIZE:
         raise ValueError(f"count must be in [1, {BLOCK_SIZE}], got {count}")
     # make_scenarios hands ``seed`` to np.random.default_rng, which takes a sequence of integers
@@ -247,6 +119,7 @@ def block_scenarios(
         seed=[int(seed), int(block)],  # type: ignore[arg-type]
         dispersion_scale=dispersion_scale,
         dispersion=dispersion,
+        env_id=env_id,
     )
 
 
@@ -254,20 +127,30 @@ def campaign_scenarios(
     start: int,
     stop: int,
     *,
+    env_id: str | None = None,
     split: str = "test",
     seed: int | None = None,
     dispersion_scale: float = 1.0,
     dispersion: Mapping[str, float] | None = None,
 ) -> np.ndarray:
-    """Scenarios ``start .. stop - 1`` of a campaign (to replay a rare failure, say)."""
+    """Scenarios ``start .. stop - 1`` of a campaign of ``env_id`` (default SoftLanding-v0), to
+    replay a rare failure, say. ``dispersion``: default the env's own, as its campaign flies."""
     if not 0 <= start < stop:
         raise ValueError(f"need 0 <= start < stop, got {start}, {stop}")
     seed = _campaign_seed(split, seed)
+    env_id = env_id or ENV_ID
+    if dispersion is None:
+        dispersion = dict(env_params(env_id).dispersion)
     parts = []
     for b in range(start // BLOCK_SIZE, (stop - 1) // BLOCK_SIZE + 1):
         lo, hi = max(start - b * BLOCK_SIZE, 0), min(stop - b * BLOCK_SIZE, BLOCK_SIZE)
         rows = block_scenarios(
-            b, hi, seed=seed, dispersion_scale=dispersion_scale, dispersion=dispersion
+            b,
+            hi,
+            seed=seed,
+            dispersion_scale=dispersion_scale,
+            dispersion=dispersion,
+            env_id=env_id,
         )
         parts.append(rows[lo:hi])
     return np.concatenate(parts)
@@ -326,7 +209,7 @@ class CampaignSpec:
 
     policy: Any  # a registry name, a model path, or a picklable policy object
     env_id: str
-    params: EnvParams
+    params: Any  # the settings of the env's family
     episodes: int
     seed: int
     split: str | None
@@ -334,8 +217,12 @@ class CampaignSpec:
     dispersion: dict[str, float]  # the effective sigmas (scale included)
     noise_seed: int
     shard_size: int
-    fuel_bound: bool
+    fuel_bound: bool  # the family's fuel bounds (zero-speed and same-speed) per scenario
     token: str = field(default_factory=lambda: uuid.uuid4().hex)  # this run, for worker caches
+
+    @property
+    def family(self) -> EnvFamily:
+        return family_of_id(self.env_id)
 
     @property
     def n_blocks(self) -> int:
@@ -418,7 +305,9 @@ def _worker_policy(spec: CampaignSpec, in_ray: bool) -> tuple[Any, float | None]
     policy = _build_policy(spec)
     if in_ray:
         _single_thread()  # after the build: it may have imported torch
-    warm = make_scenarios(4, seed=0, dispersion=spec.dispersion, dispersion_scale=1.0)
+    warm = make_scenarios(
+        4, seed=0, dispersion=spec.dispersion, dispersion_scale=1.0, env_id=spec.env_id
+    )
     evaluate(policy, warm, params=spec.params, noise_seed=spec.noise_seed, summary=False)
     _WORKER.clear()
     _WORKER[spec.token] = policy
@@ -426,57 +315,26 @@ def _worker_policy(spec: CampaignSpec, in_ray: bool) -> tuple[Any, float | None]
 
 
 def fly_block(policy: Any, spec: CampaignSpec, b: int) -> tuple[np.ndarray, np.ndarray]:
-    """Block ``b``: its statistics (one row of :data:`STAT_FIELDS`) and float32 landing speeds."""
+    """Block ``b``: its row of :func:`softland_env.summary.partials` (columns
+    :func:`softland_env.summary.partial_fields` of the family) and its float32 landing speeds."""
+    family = spec.family
     count = spec.block_count(b)
-    scenarios = block_scenarios(b, count, seed=spec.seed, dispersion=spec.dispersion)
-    bound = bound_fuel(spec.params, scenarios)[0] if spec.fuel_bound else None
+    scenarios = block_scenarios(
+        b, count, seed=spec.seed, dispersion=spec.dispersion, env_id=spec.env_id
+    )
+    bounds = spec.fuel_bound and family.fuel_bound is not None
+    bound = family.fuel_bound(spec.params, scenarios)[0] if bounds else None
     result = evaluate(
         policy,
         scenarios,
         params=spec.params,
         fuel_bound=bound,
         noise_seed=spec.noise_seed + b * BLOCK_SIZE,
+        same_speed_bound=bounds,
         summary=False,
     )
     rec = result.records
-    row = block_stats(rec["landing_speed"], rec["fuel_used"], rec["episode_return"], bound)
-    return row, rec["landing_speed"].astype(np.float32)
-
-
-def block_stats(
-    landing_speed: np.ndarray,
-    fuel_used: np.ndarray,
-    episode_return: np.ndarray,
-    fuel_bound: np.ndarray | None = None,
-) -> np.ndarray:
-    """One block's row of :data:`STAT_FIELDS` (float64; NaN speed: did not land)."""
-    vk = np.asarray(landing_speed, dtype=np.float64)
-    fuel = np.asarray(fuel_used, dtype=np.float64)
-    v = vk[np.isfinite(vk)]
-    row = np.zeros(len(STAT_FIELDS))
-    row[_F["episodes"]] = vk.size
-    row[_F["landed"]] = v.size
-    row[_F["soft_2"]] = np.count_nonzero(v <= 2.0)
-    row[_F["soft_6"]] = np.count_nonzero(v <= 6.0)
-    if v.size:
-        mean = float(v.mean())
-        d = v - mean
-        d2 = d * d
-        row[_F["v_mean"]] = mean
-        row[_F["v_m2"]] = float(d2.sum())
-        row[_F["v_m3"]] = float((d2 * d).sum())
-        row[_F["v_m4"]] = float((d2 * d2).sum())
-        row[_F["v_max"]] = float(v.max())
-    else:
-        row[_F["v_max"]] = -math.inf
-    row[_F["fuel_sum"]] = float(fuel.sum())
-    row[_F["fuel_max"]] = float(fuel.max()) if fuel.size else -math.inf
-    row[_F["return_sum"]] = float(np.sum(episode_return))
-    if fuel_bound is not None:
-        bound = np.asarray(fuel_bound, dtype=np.float64)
-        row[_F["bound_sum"]] = float(bound.sum())
-        row[_F["ratio_sum"]] = float(np.sum(fuel / bound))
-    return row
+    return partials(rec, family), rec["landing_speed"].astype(np.float32)
 
 
 def run_shard(spec: CampaignSpec, s: int, in_ray: bool = False) -> dict[str, Any]:
@@ -517,109 +375,39 @@ def _ray_shard_task(spec: CampaignSpec, s: int) -> dict[str, Any]:
     return run_shard(spec, s, in_ray=True)
 
 
-# -- merging ---------------------------------------------------------------------------------------
+# -- the summary -----------------------------------------------------------------------------------
 
 
-def merge_moments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pébay's pairwise update of (count, mean, M2, M3, M4), M_p the sums of (x - mean)**p."""
-    na, ma, m2a, m3a, m4a = a
-    nb, mb, m2b, m3b, m4b = b
-    if nb == 0:
-        return a.copy()
-    if na == 0:
-        return b.copy()
-    n = na + nb
-    delta = mb - ma
-    d_n = delta / n
-    d_n2 = d_n * d_n
-    term = delta * d_n * na * nb
-    mean = ma + nb * d_n
-    m2 = m2a + m2b + term
-    m3 = m3a + m3b + term * d_n * (na - nb) + 3.0 * d_n * (na * m2b - nb * m2a)
-    m4 = (
-        m4a
-        + m4b
-        + term * d_n2 * (na * na - na * nb + nb * nb)
-        + 6.0 * d_n2 * (na * na * m2b + nb * nb * m2a)
-        + 4.0 * d_n * (na * m3b - nb * m3a)
-    )
-    return np.array([n, mean, m2, m3, m4])
-
-
-def _order_statistics_quantiles(v: np.ndarray, qs: tuple[float, ...]) -> list[float]:
-    """``np.quantile(v, qs)`` (linear interpolation) from a partial sort of ``v``: one copy."""
-    m = v.size
-    h = [(m - 1) * q for q in qs]
-    lo = [int(math.floor(x)) for x in h]
-    hi = [min(i + 1, m - 1) for i in lo]
-    part = np.partition(v, sorted(set(lo + hi)))
-    out = []
-    for x, i, j in zip(h, lo, hi, strict=True):
-        a, b = float(part[i]), float(part[j])
-        t = x - i
-        out.append(a + (b - a) * t if t < 0.5 else b - (b - a) * (1.0 - t))
-    return out
+def rare_event_name(key: str) -> str:
+    """The rare event of a summary rate: ``p_soft_2`` -> ``over_2`` (:data:`RARE_EVENTS`); a
+    family's other ``p_X`` -> ``not_X``."""
+    return RARE_EVENTS.get(key, "not_" + key.removeprefix("p_"))
 
 
 def summarize_campaign(
-    stats: np.ndarray, landing_speed: np.ndarray, fuel_bound: bool
+    rows: np.ndarray, landing_speed: np.ndarray, family: EnvFamily | None = None
 ) -> dict[str, Any]:
-    """The summary (the keys of :func:`softland_env.harness.summarize`, plus the rare-event
-    bounds) from the per-block statistics in block order and the float32 landing speeds."""
-    col = {name: stats[:, j] for j, name in enumerate(STAT_FIELDS)}
-    n = int(col["episodes"].sum())
-    landed = int(col["landed"].sum())
-    acc = np.zeros(5)
-    for row in stats:  # block order: the same arithmetic whatever the shard split
-        acc = merge_moments(
-            acc, row[[_F["landed"], _F["v_mean"], _F["v_m2"], _F["v_m3"], _F["v_m4"]]]
-        )
-    _, mean, m2, m3, m4 = acc
-    out: dict[str, Any] = {"episodes": n, "landed": landed}
-    if landed:
-        mu2, mu3, mu4 = m2 / landed, m3 / landed, m4 / landed
-        std = math.sqrt(m2 / (landed - 1)) if landed > 1 else 0.0
-        out.update(
-            {
-                "mean": float(mean),
-                "std": std,
-                "skewness": mu3 / mu2**1.5 if mu2 > 0 else 0.0,
-                "excess_kurtosis": mu4 / mu2**2 - 3.0 if mu2 > 0 else 0.0,
-            }
-        )
-        half = _Z95 * std / math.sqrt(landed)
-        out["mean_ci95"] = [float(mean) - half, float(mean) + half]
-    else:
-        out.update(
-            {
-                "mean": math.nan,
-                "std": math.nan,
-                "skewness": math.nan,
-                "excess_kurtosis": math.nan,
-                "mean_ci95": [math.nan, math.nan],
-            }
-        )
-    for thr, key in ((2, "p_soft_2"), (6, "p_soft_6")):
-        k = int(col[f"soft_{thr}"].sum())
-        out[key] = k / n
-        out[key + "_ci95"] = list(wilson_interval(k, n))
-    v = landing_speed[np.isfinite(landing_speed)]
-    qs = _order_statistics_quantiles(v, QUANTILES) if v.size else [math.nan] * len(QUANTILES)
-    out["quantiles"] = {f"q{int(q * 100):02d}": x for q, x in zip(QUANTILES, qs, strict=True)}
-    out["p99"] = out["quantiles"]["q99"]
-    out["max"] = float(col["v_max"].max()) if landed else math.nan
-    out["fuel_mean"] = math.fsum(col["fuel_sum"]) / n
-    out["fuel_max"] = float(col["fuel_max"].max())
-    if fuel_bound:
-        out["fuel_bound_mean"] = math.fsum(col["bound_sum"]) / n
-        out["fuel_bound_ratio"] = math.fsum(col["ratio_sum"]) / n
-    out["return_mean"] = math.fsum(col["return_sum"]) / n
-    # rare events: episodes that did not land count as over either threshold
-    for thr in (2, 6):
-        failures = n - int(col[f"soft_{thr}"].sum())
-        out[f"n_over_{thr}"] = failures
-        out[f"p_over_{thr}"] = failures / n
-        out[f"p_over_{thr}_upper95"] = clopper_pearson_upper(failures, n)
+    """The summary from the blocks' :func:`softland_env.summary.partials` rows in block order
+    and the float32 landing speeds: :func:`softland_env.summary.from_partials` (the harness's
+    keys), plus, for each rate of the family (``p_success``, ``p_soft_2``, ...), the episodes that
+    miss it (episodes that did not land miss every landing-speed threshold): ``n_<event>``,
+    ``p_<event>`` and the exact one-sided 95 % upper bound ``p_<event>_upper95``
+    (:func:`rare_event_name`), and the ten ``worst_episodes`` (highest landing speeds, not landed
+    first)."""
+    if family is None:
+        family = family_of_id(ENV_ID)
+    rows = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    out = from_partials(rows, landing_speed, family)
+    fields = partial_fields(family)
+    n = int(out["episodes"])
+    for stat in stats_of(family):
+        if stat.reduce != "rate":
+            continue
+        hits = int(round(math.fsum(rows[:, fields.index(f"{stat.key}:sum")])))
+        name = rare_event_name(stat.key)
+        out[f"n_{name}"] = n - hits
+        out[f"p_{name}"] = (n - hits) / n if n else math.nan
+        out[f"p_{name}_upper95"] = clopper_pearson_upper(n - hits, n)
     worst = _top_indices(landing_speed, min(10, n))
     out["worst_episodes"] = [
         {
@@ -685,9 +473,10 @@ def _load_shard(directory: Path, spec: CampaignSpec, s: int) -> dict[str, Any] |
             out["worker"] = json.loads(str(z["worker"]))
     except (OSError, ValueError, KeyError, EOFError):
         return None
-    if out["stats"].shape != (len(blocks), len(STAT_FIELDS)) or out["landing_speed"].shape != (
-        int(sum(out["counts"])),
-    ):
+    width = len(partial_fields(spec.family))
+    if out["stats"].shape != (len(blocks), width):
+        return None
+    if out["landing_speed"].shape != (int(sum(out["counts"])),):
         return None
     out["shard"] = s
     return out
@@ -746,7 +535,7 @@ def make_spec(
     noise_seed: int = 0,
     shard_size: int = DEFAULT_SHARD_SIZE,
     fuel_bound: bool = False,
-    params: EnvParams | None = None,
+    params: Any = None,
 ) -> CampaignSpec:
     """A checked :class:`CampaignSpec` (``ValueError`` for a bad argument)."""
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
@@ -762,8 +551,10 @@ def make_spec(
         )
     if not isinstance(noise_seed, (int, np.integer)) or noise_seed < 0:
         raise ValueError(f"noise_seed must be an integer >= 0, got {noise_seed!r}")
-    settings = params if params is not None else env_params(env_id)
-    sigma = validate_dispersion(dict(settings.dispersion), dispersion_scale)
+    _, settings = resolve(env_id, params)  # an unknown id raises, listing the known ones
+    if isinstance(dispersion_scale, bool) or not isinstance(dispersion_scale, (int, float)):
+        raise ValueError(f"dispersion_scale must be a number, got {dispersion_scale!r}")
+    sigma = dict(settings.replace(dispersion_scale=float(dispersion_scale)).sigma)
     return CampaignSpec(
         policy=policy,
         env_id=env_id,
@@ -797,7 +588,7 @@ def run_campaign(
     fuel_bound: bool = False,
     max_retries: int = DEFAULT_MAX_RETRIES,
     max_shards: int | None = None,
-    params: EnvParams | None = None,
+    params: Any = None,
     progress: bool = False,
 ) -> CampaignResult:
     """Fly ``policy`` on ``episodes`` campaign scenarios (see the module docstring).
@@ -822,8 +613,10 @@ def run_campaign(
     shard_size:
         episodes per shard (a multiple of :data:`BLOCK_SIZE`); no effect on the numbers.
     fuel_bound:
-        also compute each scenario's perfect-knowledge fuel bound (adds ``fuel_bound_ratio``; ~2 ms
-        per scenario, ten times the flight of ``guidance``).
+        also compute each scenario's perfect-knowledge fuel bound, at touchdown at 0 m/s and at the
+        landing speed reached, where the env's family has one (adds ``fuel_bound_ratio`` and
+        ``fuel_same_speed_ratio``, as the harness's :class:`~softland_env.harness.ScenarioSet`
+        scores; ~2 ms per scenario and bound, ten times the flight of ``guidance``).
     max_retries:
         Ray re-runs a shard whose worker process died up to this many times.
     max_shards:
@@ -859,7 +652,7 @@ def run_campaign(
     if directory is not None:
         _prepare_output(directory, spec, resume)
     mine = environment_fingerprint()
-    stats = np.zeros((spec.n_blocks, len(STAT_FIELDS)))
+    stats = np.zeros((spec.n_blocks, len(partial_fields(spec.family))))
     speeds = np.full(spec.episodes, np.nan, dtype=np.float32)
     done: set[int] = set()
     workers_seen: dict[tuple[str, int], dict[str, Any]] = {}
@@ -944,14 +737,15 @@ def run_campaign(
         "backend": backend,
         "wall_s": wall,
         "quantile_method": "exact, float32 landing speeds",
-        "mean_ci95_method": "normal approximation",
+        "mean_ci95_method": "percentile bootstrap of the float32 landing speeds up to "
+        f"{BOOTSTRAP_MAX_VALUES} landed episodes, normal approximation above",
         "params": spec.params.as_dict(),
         "software": mine,
         "workers": list(workers_seen.values()),
         "driver_peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         **ray_info,
     }
-    summary = summarize_campaign(stats, speeds, spec.fuel_bound) if complete else None
+    summary = summarize_campaign(stats, speeds, spec.family) if complete else None
     if complete and directory is not None:
         write_json(
             directory / "summary.json", strict_json({"summary": summary, "meta": meta}), indent=2
@@ -1066,19 +860,18 @@ def _run_ray(
 __all__ = [
     "BLOCK_SIZE",
     "DEFAULT_SHARD_SIZE",
-    "STAT_FIELDS",
+    "FORMAT",
+    "RARE_EVENTS",
     "CampaignError",
     "CampaignResult",
     "CampaignSpec",
-    "beta_cdf",
     "block_scenarios",
-    "block_stats",
     "campaign_scenarios",
     "clopper_pearson_upper",
     "environment_fingerprint",
     "fly_block",
     "make_spec",
-    "merge_moments",
+    "rare_event_name",
     "run_campaign",
     "summarize_campaign",
 ]

@@ -247,15 +247,30 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         f"{s['mean_ci95'][1]:.4f}), std {s['std']:.4f}, 99th pct {s['p99']:.4f}, "
         f"max {s['max']:.3f}"
     )
-    for thr in (2, 6):
+    from softland.campaign import rare_event_name
+    from softland_env.summary import stats_of
+
+    for stat in stats_of(family_of_id(args.env)):
+        if stat.reduce != "rate":
+            continue
+        name = rare_event_name(stat.key)
+        if name.startswith("over_"):
+            label = f"P(Vk > {name.removeprefix('over_')} m/s)"
+        else:
+            label = f"P({name.replace('_', ' ')})"
         print(
-            f"  P(Vk > {thr} m/s): {s[f'n_over_{thr}']} of {s['episodes']} "
-            f"({s[f'p_over_{thr}']:.3g}); 95 % upper bound {s[f'p_over_{thr}_upper95']:.3g}"
+            f"  {label}: {s[f'n_{name}']} of {s['episodes']} "
+            f"({s[f'p_{name}']:.3g}); 95 % upper bound {s[f'p_{name}_upper95']:.3g}"
         )
     fuel = f"  fuel: mean {s['fuel_mean']:.1f} kg, max {s['fuel_max']:.1f} kg"
     if "fuel_bound_ratio" in s:
         fuel += f", {s['fuel_bound_ratio']:.4f} x the perfect-knowledge bound"
     print(fuel)
+    if "fuel_same_speed_ratio" in s:
+        print(
+            f"  fuel at equal landing speed: {s['fuel_same_speed_ratio']:.4f} x the bound of a "
+            "touchdown at the speed reached"
+        )
     if args.output:
         print(f"  wrote {Path(args.output) / 'summary.json'}")
     return 0
@@ -320,7 +335,7 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
     }
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():
-        print(f"\n{env_id}\n" + terminal_table(entries, scales))
+        print(f"\n{env_id}\n" + terminal_table(entries, scales, env_id))
     print("\nwrote " + ", ".join(str(p) for p in paths.values()))
     return 0
 
@@ -397,7 +412,8 @@ def build_parser() -> argparse.ArgumentParser:
     cg.add_argument(
         "--fuel-bound",
         action="store_true",
-        help="also compute the fuel bound per scenario (~2 ms each)",
+        help="also compute the fuel bounds per scenario, at 0 m/s and at the landing speed "
+        "reached (fuel_bound_ratio, fuel_same_speed_ratio; ~2 ms each)",
     )
     cg.add_argument(
         "--max-retries",

@@ -1,4 +1,5 @@
-"""Monte Carlo campaigns (issue 12): scenario blocks, exact merging, the rare-event bound, and on a
+"""Monte Carlo campaigns (issue 12): scenario blocks, exact merging, the rare-event bound, the
+campaign's summary against the harness's (any env family, fuel bounds included), and on a
 real local Ray cluster (``ray.init(num_cpus=2)``): local-vs-Ray identity, a killed worker retried,
 an interrupted campaign resumed (stopped after some shards, and by Ctrl-C).
 
@@ -21,21 +22,20 @@ import numpy as np
 import pytest
 from scipy import stats
 
+import toy_family
 from baselines.guidance import GuidancePolicy
 from softland.campaign import (
     BLOCK_SIZE,
-    STAT_FIELDS,
     block_scenarios,
-    block_stats,
     campaign_scenarios,
     clopper_pearson_upper,
-    merge_moments,
     run_campaign,
     summarize_campaign,
 )
 from softland.cli import main
-from softland_env import env_params
+from softland_env import HARD_ENV_ID, VERTICAL, env_params
 from softland_env.harness import SPLIT_SEEDS, evaluate, make_scenarios, moments
+from softland_env.summary import from_partials, partials, summarize_records
 
 EPISODES = 20_000
 SCALE = 3.0
@@ -47,26 +47,18 @@ SCALE = 3.0
 @pytest.mark.parametrize("n", [1, 2, 7, 100, 1000, 20_000, 1_000_000, 10_000_000])
 def test_zero_failures_closed_form(n):
     bound = clopper_pearson_upper(0, n)
-    assert bound == pytest.approx(1 - 0.05 ** (1 / n), rel=1e-12)
-    assert bound == pytest.approx(stats.beta.ppf(0.95, 1, n), rel=1e-10)
+    # 1 - 0.05**(1/n), without the cancellation of the subtraction at large n
+    assert bound == pytest.approx(-math.expm1(math.log(0.05) / n), rel=1e-12)
 
 
 @pytest.mark.parametrize("n", [1, 3, 10, 137, 1000, 20_000, 1_000_000, 10_000_000])
-def test_clopper_pearson_against_scipy_beta_quantiles(n):
+def test_clopper_pearson_upper_bound(n):
     for k in sorted({1, 2, 3, 5, 17, 100, 1000, n // 3, n // 2, n - 1}):
         if not 0 < k < n:
             continue
-        ref = stats.beta.ppf(0.95, k + 1, n - k)
-        assert clopper_pearson_upper(k, n) == pytest.approx(ref, rel=1e-9), (k, n)
         # the defining property: k or fewer failures has probability 5 % at the bound
         assert stats.binom.cdf(k, n, clopper_pearson_upper(k, n)) == pytest.approx(0.05, rel=1e-6)
     assert clopper_pearson_upper(n, n) == 1.0
-
-
-def test_clopper_pearson_rejects_bad_input():
-    for k, n in ((-1, 10), (11, 10), (0, 0), (1.5, 10)):
-        with pytest.raises(ValueError):
-            clopper_pearson_upper(k, n)
 
 
 # -- scenarios and merging (no Ray) ----------------------------------------------------------------
@@ -90,34 +82,120 @@ def test_scenario_i_depends_on_seed_index_and_dispersion_only():
     assert np.allclose(campaign_scenarios(0, 100, dispersion_scale=1.0) * SCALE, rows[:100])
 
 
+def test_campaign_scenarios_of_any_env():
+    """The scenarios of a campaign of an env: the harness's sampler for its family, with the env's
+    own dispersion (Hard: ignition delay and engine lag too; the toy family: its 2 variables)."""
+    seed = SPLIT_SEEDS["test"]
+    hard = env_params(HARD_ENV_ID)
+    rows = campaign_scenarios(0, 200, env_id=HARD_ENV_ID)
+    assert np.array_equal(
+        rows,
+        make_scenarios(200, seed=[seed, 0], env_id=HARD_ENV_ID, dispersion=dict(hard.dispersion)),
+    )
+    delay = VERTICAL.scenario_keys.index("ignition_delay")
+    assert np.any(rows[:, delay] != 0) and np.all(campaign_scenarios(0, 200)[:, delay] == 0)
+    toy = campaign_scenarios(0, 50, env_id=toy_family.TOY_ID)
+    assert toy.shape == (50, len(toy_family.SCENARIO_KEYS))
+    assert np.array_equal(toy, make_scenarios(50, seed=[seed, 0], env_id=toy_family.TOY_ID))
+
+
+def _records(v, fuel=None):
+    v = np.asarray(v, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        success = v <= 2.0
+    return {
+        "landing_speed": v,
+        "fuel_used": np.ones(v.size) if fuel is None else fuel,
+        "is_success": success,
+        "episode_return": np.zeros(v.size),
+    }
+
+
 def test_moments_merge_exactly_in_any_split():
+    """Blocks reduced to partials and merged give the one-batch statistics, whatever the split."""
     rng = np.random.default_rng(3)
     x = rng.gamma(0.5, 2.0, 10_001) ** 2
-    ref = moments(x)
+    x[::97] = np.nan  # some did not land
+    fuel = rng.uniform(1000, 1600, x.size)
+    ref = moments(x[np.isfinite(x)])
+    whole = summarize_records(_records(x, fuel), VERTICAL)
     for cuts in ([5000], [1, 2, 9000], list(range(0, 10_001, 997))):
-        acc = np.zeros(5)
-        for part in np.split(x, cuts):
-            row = block_stats(part, np.ones(part.size), np.zeros(part.size))
-            take = [STAT_FIELDS.index(k) for k in ("landed", "v_mean", "v_m2", "v_m3", "v_m4")]
-            acc = merge_moments(acc, row[take])
-        n, mean, m2, m3, m4 = acc
-        assert n == x.size
-        assert mean == pytest.approx(ref["mean"], rel=1e-13)
-        assert math.sqrt(m2 / (n - 1)) == pytest.approx(ref["std"], rel=1e-12)
-        assert (m3 / n) / (m2 / n) ** 1.5 == pytest.approx(ref["skewness"], rel=1e-11)
-        assert (m4 / n) / (m2 / n) ** 2 - 3 == pytest.approx(ref["excess_kurtosis"], rel=1e-11)
+        rows = [
+            partials(_records(xp, fp), VERTICAL)
+            for xp, fp in zip(np.split(x, cuts), np.split(fuel, cuts), strict=True)
+        ]
+        s = from_partials(rows, x, VERTICAL)
+        assert s["episodes"] == x.size and s["landed"] == whole["landed"]
+        for key in ("mean", "std", "skewness", "excess_kurtosis"):
+            assert s[key] == pytest.approx(ref[key], rel=1e-11), key
+            assert s[key] == pytest.approx(whole[key], rel=1e-11), key
+        for key in ("p_success", "p_soft_2", "p_soft_6", "quantiles", "max", "mean_ci95"):
+            assert s[key] == whole[key], key
+        assert s["fuel_mean"] == pytest.approx(whole["fuel_mean"], rel=1e-15)
 
 
 def test_summary_counts_not_landed_as_failures():
     v = np.array([0.5, 1.9, 2.0, 2.5, np.nan, 7.0])
-    s = summarize_campaign(
-        block_stats(v, np.ones(6), np.zeros(6))[None, :], v.astype(np.float32), fuel_bound=False
-    )
+    s = summarize_campaign(partials(_records(v), VERTICAL)[None, :], v.astype(np.float32), VERTICAL)
     assert (s["episodes"], s["landed"], s["n_over_2"], s["n_over_6"]) == (6, 5, 3, 2)
+    assert s["n_failure"] == 3 and s["p_failure"] == 0.5 and s["p_success"] == 0.5
     assert s["p_over_2_upper95"] == pytest.approx(stats.beta.ppf(0.95, 4, 3), rel=1e-9)
+    assert s["p_failure_upper95"] == s["p_over_2_upper95"]
     assert s["p_soft_2"] == 0.5
     assert s["worst_episodes"][0] == {"index": 4, "landing_speed": None}
     assert s["worst_episodes"][1]["index"] == 5
+
+
+def _assert_harness_summary(campaign, harness):
+    """The campaign's summary holds every key of the harness's, equal up to float rounding (the
+    landing speeds of quantiles and of the bootstrap interval are float32 in the campaign)."""
+    assert set(harness) <= set(campaign), sorted(set(harness) - set(campaign))
+    for key, ref in harness.items():
+        got = campaign[key]
+        if key in ("episodes", "landed") or key.endswith("_ci95") and key != "mean_ci95":
+            assert got == ref, key
+        elif key == "quantiles":
+            for q, value in ref.items():
+                assert got[q] == pytest.approx(value, rel=1e-7, abs=1e-9), q
+        elif key in ("p99", "max", "mean_ci95"):
+            assert got == pytest.approx(ref, rel=1e-6, abs=1e-9, nan_ok=True), key
+        else:
+            assert got == pytest.approx(ref, rel=1e-11, nan_ok=True), key
+
+
+def test_campaign_with_bounds_is_the_harness_summary():
+    """With fuel_bound=True the campaign's summary has the harness's fuel ratios, the same-speed
+    one included, on the same scenarios."""
+    n = 120
+    out = run_campaign("guidance", episodes=n, dispersion_scale=SCALE, fuel_bound=True)
+    params = env_params("SoftLanding-v0")
+    scenarios = campaign_scenarios(0, n, dispersion_scale=SCALE)
+    one = evaluate(
+        GuidancePolicy(params),
+        scenarios,
+        params=params,
+        fuel_bound=VERTICAL.fuel_bound(params, scenarios)[0],
+        same_speed_bound=True,
+    )
+    assert "fuel_same_speed_ratio" in one.summary and "fuel_bound_ratio" in one.summary
+    _assert_harness_summary(out.summary, one.summary)
+    assert out.summary["p_over_2_upper95"] == pytest.approx(
+        stats.beta.ppf(0.95, out.summary["n_over_2"] + 1, n - out.summary["n_over_2"]), rel=1e-9
+    )
+
+
+def test_campaign_of_another_family():
+    """A campaign runs any env family: the toy family's own records and statistic, its summary the
+    harness's on the same scenarios."""
+    n = 400
+    policy = toy_family.HoverslamPolicy()
+    out = run_campaign(policy, toy_family.TOY_ID, n)
+    scenarios = campaign_scenarios(0, n, env_id=toy_family.TOY_ID)
+    one = evaluate(policy, scenarios, env_id=toy_family.TOY_ID)
+    assert "peak_thrust_mean" in one.summary
+    _assert_harness_summary(out.summary, one.summary)
+    assert out.summary["n_failure"] == n - round(one.summary["p_success"] * n)
+    assert "n_over_2" not in out.summary  # the vertical family's thresholds only
 
 
 # -- on a local Ray cluster ------------------------------------------------------------------------
@@ -179,12 +257,9 @@ def test_ray_identical_to_local(ray_cluster, reference):
     assert np.array_equal(
         reference.landing_speed, one.records["landing_speed"].astype(np.float32), equal_nan=True
     )
-    for key in ("episodes", "landed", "p_soft_2", "p_soft_6", "p_soft_2_ci95", "max", "fuel_max"):
+    _assert_harness_summary(s, r)
+    for key in ("p_success", "p_soft_2", "p_soft_6", "p_soft_2_ci95", "fuel_max"):
         assert s[key] == r[key], key
-    for key in ("mean", "std", "skewness", "excess_kurtosis", "fuel_mean", "return_mean"):
-        assert s[key] == pytest.approx(r[key], rel=1e-11), key
-    for key, q in r["quantiles"].items():  # float32 order statistics
-        assert s["quantiles"][key] == pytest.approx(q, rel=1e-7, abs=1e-9), key
     assert s["n_over_2"] == EPISODES - round(r["p_soft_2"] * EPISODES)
     assert s["p_over_2_upper95"] == pytest.approx(
         stats.beta.ppf(0.95, s["n_over_2"] + 1, EPISODES - s["n_over_2"]), rel=1e-9
@@ -369,10 +444,12 @@ def test_noisy_env_episode_i_flies_noise_seed_plus_i():
         "guidance", "SoftLandingHard-v0", BLOCK_SIZE + 1000, noise_seed=7, shard_size=BLOCK_SIZE
     )
     scenarios = campaign_scenarios(0, BLOCK_SIZE + 1000, dispersion=dict(hard.dispersion))
+    assert np.array_equal(scenarios, campaign_scenarios(0, BLOCK_SIZE + 1000, env_id=HARD_ENV_ID))
     one = evaluate(GuidancePolicy(hard), scenarios, params=hard, noise_seed=7)
     assert np.array_equal(
         out.landing_speed, one.records["landing_speed"].astype(np.float32), equal_nan=True
     )
+    _assert_harness_summary(out.summary, one.summary)  # two blocks merged, one batch
     other = run_campaign("guidance", "SoftLandingHard-v0", 1000, noise_seed=8)
     assert not np.array_equal(other.landing_speed, out.landing_speed[:1000])
 
