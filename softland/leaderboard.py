@@ -21,23 +21,22 @@ import numpy as np
 
 from baselines import frontier_policies
 from softland import registry
-from softland_env import ENV_ID, env_params
+from softland_env import ENV_ID, env_params, family_of_id
 from softland_env.harness import DEFAULT_EPISODES, ScenarioSet, scale_sets
 from softland_env.io import atomic_write, stored_figure, stored_figures, write_json, write_text
 from softland_env.scoring import rank_key as summary_rank_key
 from softland_env.scoring import success
 
 DEFAULT_SCALES = (1.0, 2.0, 3.0)
-COLUMNS = (
-    "p_soft_2",
-    "p_soft_6",
-    "mean",
-    "std",
-    "p99",
-    "fuel_mean",
-    "fuel_bound_ratio",
-    "fuel_same_speed_ratio",
-)
+
+
+def columns(env_id: str) -> tuple[str, ...]:
+    """The summary keys of ``env_id``'s table (its family's ``leaderboard_columns``)."""
+    return family_of_id(env_id).leaderboard_columns
+
+
+def header(env_id: str, key: str) -> str:
+    return family_of_id(env_id).column_headers.get(key, key)
 
 
 @dataclass
@@ -245,38 +244,29 @@ def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") 
 
 
 def _fmt(key: str, value: float) -> str:
-    if key.startswith("p_soft"):
+    if key.startswith("p_"):
         return f"{100 * value:.1f}"
-    if key in ("fuel_bound_ratio", "fuel_same_speed_ratio"):
+    if key.endswith("_ratio"):
         return f"{value:.4f}"
     if key == "fuel_mean":
         return f"{value:.0f}"
     return f"{value:.2f}"
 
 
-HEADERS = {
-    "p_soft_2": "P(Vk<=2) %",
-    "p_soft_6": "P(Vk<=6) %",
-    "mean": "mean Vk",
-    "std": "std Vk",
-    "p99": "Vk 99%",
-    "fuel_mean": "fuel kg",
-    "fuel_bound_ratio": "fuel/bound",
-    "fuel_same_speed_ratio": "fuel/same-speed bound",
-}
-
-
-def markdown_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
+def markdown_table(entries: list[Entry], scales: tuple[float, ...], env_id: str = ENV_ID) -> str:
+    cols = columns(env_id)
     lines = []
     for scale in scales:
         lines.append(f"\n**Dispersion x{scale:g}** (landing speeds in m/s)\n")
-        lines.append("| rank | policy | " + " | ".join(HEADERS[c] for c in COLUMNS) + " | note |")
-        lines.append("|" + "---|" * (len(COLUMNS) + 3))
+        lines.append(
+            "| rank | policy | " + " | ".join(header(env_id, c) for c in cols) + " | note |"
+        )
+        lines.append("|" + "---|" * (len(cols) + 3))
         rank = 0
         for e in entries:
             s = e.results[scale]
             rank_str = "-" if e.kind == "reference" else str(rank := rank + 1)
-            cells = " | ".join(_fmt(c, s.get(c, math.nan)) for c in COLUMNS)
+            cells = " | ".join(_fmt(c, s.get(c, math.nan)) for c in cols)
             lines.append(f"| {rank_str} | {e.name} | {cells} | {e.note} |")
     return "\n".join(lines)
 
@@ -319,7 +309,7 @@ def write_outputs(
         note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
         md += (
             f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n"
-            + markdown_table(entries, scales)
+            + markdown_table(entries, scales, env_id)
             + "\n"
         )
         if frontiers and env_id in frontiers:
@@ -333,7 +323,8 @@ def write_outputs(
 
     def write_csv(f):
         w = csv.writer(f)
-        w.writerow(["env", "policy", "kind", "dispersion_scale", *COLUMNS, "note"])
+        every = list(dict.fromkeys(c for env_id in sections for c in columns(env_id)))
+        w.writerow(["env", "policy", "kind", "dispersion_scale", *every, "note"])
         for env_id, entries in sections.items():
             for e in entries:
                 for scale in scales:
@@ -344,7 +335,7 @@ def write_outputs(
                             e.name,
                             e.kind,
                             scale,
-                            *[stored_figure(c, float(s.get(c, math.nan))) for c in COLUMNS],
+                            *[stored_figure(c, float(s.get(c, math.nan))) for c in every],
                             e.note,
                         ]
                     )
@@ -391,16 +382,17 @@ def write_outputs(
     return paths
 
 
-def terminal_table(entries: list[Entry], scales: tuple[float, ...]) -> str:
+def terminal_table(entries: list[Entry], scales: tuple[float, ...], env_id: str = ENV_ID) -> str:
+    cols = columns(env_id)
     rows = []
-    header = f"{'policy':24s} {'x':>3s} " + " ".join(f"{HEADERS[c]:>11s}" for c in COLUMNS)
-    rows.append(header)
-    rows.append("-" * len(header))
+    head = f"{'policy':24s} {'x':>3s} " + " ".join(f"{header(env_id, c):>11s}" for c in cols)
+    rows.append(head)
+    rows.append("-" * len(head))
     for e in entries:
         for scale in scales:
             s = e.results[scale]
             rows.append(
                 f"{e.name:24s} {scale:>3g} "
-                + " ".join(f"{_fmt(c, s.get(c, math.nan)):>11s}" for c in COLUMNS)
+                + " ".join(f"{_fmt(c, s.get(c, math.nan)):>11s}" for c in cols)
             )
     return "\n".join(rows)

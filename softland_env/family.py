@@ -103,6 +103,10 @@ class EnvFamily:
     #: Gymnasium entry points of the family's env classes.
     entry_point: str = "softland_env.env:LandingEnv"
     vector_entry_point: str = "softland_env.vector:LandingVectorEnv"
+    #: Summary keys of the leaderboard's table for this family, in column order.
+    leaderboard_columns: tuple[str, ...] = ("p_success", "mean", "p99", "fuel_mean")
+    #: Headers of those columns (a key's own name where absent).
+    column_headers: Mapping[str, str] = field(default_factory=dict)
     #: Settings a caller may change per env while running (read at the next reset / episode end).
     settable: tuple[str, ...] = ("sigma", "soft_landing_speed")
     extra: Mapping[str, Any] = field(default_factory=dict)

@@ -137,6 +137,26 @@ VERTICAL = register_family(
         ids={ENV_ID: EnvParams(), HARD_ENV_ID: HARD_PARAMS},
         fuel_bound=_fuel_bound,
         renderer=_renderer,
+        leaderboard_columns=(
+            "p_soft_2",
+            "p_soft_6",
+            "mean",
+            "std",
+            "p99",
+            "fuel_mean",
+            "fuel_bound_ratio",
+            "fuel_same_speed_ratio",
+        ),
+        column_headers={
+            "p_soft_2": "P(Vk<=2) %",
+            "p_soft_6": "P(Vk<=6) %",
+            "mean": "mean Vk",
+            "std": "std Vk",
+            "p99": "Vk 99%",
+            "fuel_mean": "fuel kg",
+            "fuel_bound_ratio": "fuel/bound",
+            "fuel_same_speed_ratio": "fuel/same-speed bound",
+        },
         entry_point="softland_env.vertical:SoftLandingEnv",
         vector_entry_point="softland_env.vertical:SoftLandingVectorEnv",
     )
@@ -307,7 +327,6 @@ class SoftLandingEnv(LandingEnv):
       and the end-of-episode records are the same keys.
     """
 
-
     family = VERTICAL
 
 
@@ -316,6 +335,7 @@ class SoftLandingVectorEnv(LandingVectorEnv):
     compiled call per cycle; see :class:`softland_env.vector.LandingVectorEnv`."""
 
     family = VERTICAL
+
 
 __all__ = [
     "ENV_ID",
