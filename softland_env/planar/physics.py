@@ -187,7 +187,6 @@ def rk4(x, h, vx, v, theta, q, m, flow, tau, k, delta, rate, command=0.0, lag=0.
         m_half = m - half * flow
         m_end = m - tau * flow
     # the previous stage's rates (the first stage's offsets are 0)
-    p_vx = vx
     p_v = v
     p_q = q
     p_ax = 0.0
@@ -245,7 +244,6 @@ def rk4(x, h, vx, v, theta, q, m, flow, tau, k, delta, rate, command=0.0, lag=0.
             s_ax = s_ax + weight * ax
             s_a = s_a + weight * a
             s_al = s_al + weight * al
-        p_vx = st_vx
         p_v = st_v
         p_q = st_q
         p_ax = ax
@@ -468,7 +466,7 @@ def advance(
     return x, h, vx, v, theta, q, m, delta, flow, elapsed, events, stop_altitude, lit_time
 
 
-# -- gusts: the Dryden low-altitude model -----------------------------------------------------------
+# -- gusts: the Dryden low-altitude model ----------------------------------------------------------
 
 _FT = 0.3048  # m
 #: The low-altitude model's range [ft]; below and above it the scales are held at its ends.

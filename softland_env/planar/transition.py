@@ -1,4 +1,4 @@
-"""One planar env transition (action -> engine, gimbal, thrusters -> physics -> reward, observation).
+"""One planar env transition: action -> engine, gimbal, thrusters -> physics -> reward, observation.
 
 The planar family's kernels, with the vertical family's signatures
 (:mod:`softland_env.transition`), so that the generic batch/env/vector/harness core can drive
