@@ -35,27 +35,31 @@ SCENARIO_UNITS: dict[str, str] = {
 #: One standard deviation of each variable (draws are truncated at 4 sigma, as in the study).
 #:
 #: The first seven are the study's (the engine's two are 0, as in SoftLanding-v0). The planar ones
-#: are chosen so that nearly every x1 scenario can still be landed on the pad with the burn's
-#: divert authority (docs/planar-physics-draft.md, "Divert budget"): at x1 the 1-sigma offset at
-#: ignition is about 8 m while the burn can remove about 20-25 m with the gimbal, and 4 sigma still
-#: fits with help from body lift in the coast. A reference with x0 sigma 30 m and wind sigma 5 m/s
-#: gave 35-40 m of offset sigma at ignition, beyond the burn's reach.
+#: are chosen so that nearly every x1 scenario can still be landed on the pad. Measured with this
+#: model (docs/planar-physics-draft.md, "Divert budget"): the burn can remove about 15 m of offset
+#: with a +-5 deg thrust tilt (21 m at +-8 deg), and body lift in the coast about 10 m more (the
+#: thrusters can hold only ~2 deg of tilt against the restoring aerodynamic moment). Uncorrected,
+#: 1 sigma of each variable leaves at ignition (x + 2.6 s * vx, the offset the burn must remove):
+#: x0 10 m -> 10 m, vx0 1 m/s -> 9 m, wind 2.5 m/s -> 6 m, tilt0 1 deg and pitch_rate0 0.5 deg/s
+#: -> 1-2 m, light gusts -> 1.3 m: 15 m in all, as much as the burn can remove. A reference with
+#: x0 sigma 30 m and wind sigma 5 m/s gave 35-40 m. The sigmas below give ~9 m at ignition (so
+#: 2.5-3 sigma, ~25 m, is within the burn plus the coast):
 #:
-#: - ``x0`` 10 m: the stage has already been steered to the pad by the entry and aerodynamic
-#:   phases above 2000 m; a 10 m cross-range error at 2 km is a tight but plausible hand-over.
-#: - ``vx0`` 1 m/s: residual cross-range speed of a stage falling at 160 m/s (0.36 deg of flight
-#:   path angle).
-#: - ``tilt0`` 1 deg, ``pitch_rate0`` 0.5 deg/s: the attitude loop of the descent holds the stage
-#:   near its trim; this is what it leaves at hand-over.
-#: - ``wind`` 2.5 m/s: the mean wind over the leg varies by about 5 kt (1 sigma) around the
-#:   ``wind_speed`` setting; launch-commit wind limits are of order 10 m/s, ~4 sigma here.
+#: - ``x0`` 5 m: the stage has already been steered to the pad by the boostback and entry
+#:   guidance above 2000 m; the hand-over error at 2 km (engineering guess).
+#: - ``vx0`` 0.5 m/s: residual cross-range speed of a stage falling at 160 m/s (0.18 deg of
+#:   flight-path angle; engineering guess). It counts double: 9 s of coast turn it into 4.5 m.
+#: - ``tilt0`` 1 deg, ``pitch_rate0`` 0.5 deg/s: what the descent's attitude loop leaves at
+#:   hand-over (engineering guess); each moves the stage by only 1-2 m.
+#: - ``wind`` 2 m/s: the mean wind over the leg varies by about 4 kt (1 sigma) around the
+#:   ``wind_speed`` setting; 4 sigma is 8 m/s, of the order of landing wind limits.
 PLANAR_DISPERSION: dict[str, float] = {
     **STUDY_DISPERSION,
-    "x0": 10.0,
-    "vx0": 1.0,
+    "x0": 5.0,
+    "vx0": 0.5,
     "tilt0": 1.0,
     "pitch_rate0": 0.5,
-    "wind": 2.5,
+    "wind": 2.0,
 }
 
 

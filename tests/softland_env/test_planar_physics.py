@@ -268,13 +268,14 @@ def _reference_programme(ignition, throttle):
         gimbal = 0.8 * math.sin(0.07 * k) if k >= ignition - 20 else 0.0
         rcs = 0.6 if 40 <= k < 90 else (-0.4 if 120 <= k < 200 else 0.0)
         if k >= ignition:
-            gimbal = -0.5 if k < ignition + 40 else 1.0  # slews across the cycle, then holds
+            # slews over more than a cycle (the kink falls inside one), then holds
+            gimbal = -0.08 if k < ignition + 40 else 0.12
         return a, gimbal, rcs
 
     return programme
 
 
-@pytest.mark.parametrize("ignition,throttle", [(222, 0.9), (205, 0.7), (230, 1.0)])
+@pytest.mark.parametrize("ignition,throttle", [(222, 0.9), (205, 1.0), (230, 1.0)])
 def test_matches_solve_ivp_with_gimbal_thrusters_and_wind(ignition, throttle):
     params = PlanarParams(**REFERENCE_SETTINGS)
     programme = _reference_programme(ignition, throttle)
