@@ -196,7 +196,7 @@ def tiny_recipe(tmp_path):
     hp.update(n_envs=4, n_steps=256, batch_size=256, n_epochs=2, callback=[])
     hp["policy_kwargs"] = {"log_std_init": -1.0, "net_arch": {"pi": [16, 16], "vf": [16, 16]}}
     path = tmp_path / "tiny.yml"
-    path.write_text(yaml.safe_dump({"SoftLanding-v0": hp}))
+    path.write_text(yaml.safe_dump({"SoftLanding-v0": hp, "SoftLandingHard-v0": hp}))
     return path
 
 
@@ -275,6 +275,33 @@ def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_
     assert len(set(params)) == 4  # the resumed study draws new suggestions, not the same again
     assert (tmp_path / "tune" / "best.yml").is_file()
     assert "2 -> 4 trials" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_search_on_hard_trains_and_scores_on_hard(ray_local, tiny_recipe, tmp_path):
+    from softland.cli import main
+
+    out = tmp_path / "tune-hard"
+    argv = [
+        *shlex.split("tune --algo ppo --env SoftLandingHard-v0 --trials 1 --timesteps 1024"),
+        *shlex.split("--eval-freq 1024 --eval-episodes 10 --sampler-seed 0 --config"),
+        str(tiny_recipe),
+        "--output-dir",
+        str(out),
+    ]
+    assert main(argv) == 0
+    report = json.loads((out / "tune_report.json").read_text())
+    assert report["errors"] == [] and report["env"] == "SoftLandingHard-v0"
+    assert report["study"] == "ppo-SoftLandingHard-v0"
+    assert {s["env_id"] for s in report["evaluation"].values()} == {"SoftLandingHard-v0"}
+    (trial,) = report["trials"]
+    assert trial["state"] == "COMPLETE" and 0.0 <= trial["value"] <= 1.1
+    (this,) = report["this_run"]
+    assert this["score"] == trial["value"] and this["timesteps"] == 1024
+    (run,) = list((out / "trials").iterdir())
+    # the trial trained on Hard (its config.yml is keyed by the env it trained on)
+    assert list(yaml.safe_load((run / "config.yml").read_text())) == ["SoftLandingHard-v0"]
+    assert "SoftLandingHard-v0" in yaml.safe_load((out / "best.yml").read_text())
 
 
 @pytest.mark.slow
