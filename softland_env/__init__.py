@@ -1,7 +1,8 @@
 """softland: a Gymnasium benchmark for the landing of a returning first stage.
 
 Importing this package registers every env family's ids (:mod:`softland_env.family`):
-``SoftLanding-v0`` and ``SoftLandingHard-v0`` (the vertical family)::
+``SoftLanding-v0`` and ``SoftLandingHard-v0`` (the vertical family), ``SoftLandingPlanar-v0``
+(the planar family)::
 
     import gymnasium as gym
     import softland_env
@@ -21,6 +22,8 @@ from softland_env.family import (
     family_of_params,
 )
 from softland_env.params import HARD_PARAMS, EnvParams
+from softland_env.planar.family import PLANAR, PLANAR_ENV_ID, SoftLandingPlanarEnv
+from softland_env.planar.params import PlanarParams
 from softland_env.vertical import ENV_ID, HARD_ENV_ID, VERTICAL, SoftLandingEnv
 
 __version__ = "0.5.0"
@@ -34,12 +37,16 @@ __all__ = [
     "FAMILIES",
     "HARD_ENV_ID",
     "HARD_PARAMS",
+    "PLANAR",
+    "PLANAR_ENV_ID",
     "SCENARIO_KEYS",
     "STUDY_DISPERSION",
     "VERTICAL",
     "EnvFamily",
     "EnvParams",
+    "PlanarParams",
     "SoftLandingEnv",
+    "SoftLandingPlanarEnv",
     "env_params",
     "family_of_id",
     "family_of_params",

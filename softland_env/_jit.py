@@ -46,8 +46,8 @@ if HAVE_NUMBA and "NUMBA_THREADING_LAYER" not in os.environ:
 @cache
 def _package_hash() -> str:
     digest = hashlib.sha256(numba.__version__.encode() if HAVE_NUMBA else b"")
-    for path in sorted(_PACKAGE_DIR.glob("*.py")):
-        digest.update(path.name.encode())
+    for path in sorted(_PACKAGE_DIR.rglob("*.py")):  # the families' subpackages too
+        digest.update(str(path.relative_to(_PACKAGE_DIR)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
