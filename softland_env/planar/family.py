@@ -182,7 +182,7 @@ def _dispersion_table() -> str:
 
 class SoftLandingPlanarEnv(LandingEnv):
     __doc__ = (
-        f"""
+        """
     ## Description
     The last 2000 m of SoftLanding-v0's returning first stage, in a vertical plane: the stage
     arrives tilted, off the pad and drifting, steers by gimballing its one engine (which cannot
@@ -201,11 +201,11 @@ class SoftLandingPlanarEnv(LandingEnv):
     ## Action Space
     ``Box(-1, 1, (3,), float32)``.
 
-    | a    | meaning                                                                       |
-    |------|-------------------------------------------------------------------------------|
-    | a[0] | the engine, as SoftLanding-v0's: <= 0 off, else 60 % + 40 % a[0]; one ignition |
-    | a[1] | gimbal command, times `gimbal_limit`; the gimbal follows at most at `gimbal_rate_limit` |
-    | a[2] | cold-gas thrusters: a pitch moment, times `rcs_torque`; their impulse is `info["rcs_impulse"]` |
+    | a    | meaning                                                                    |
+    |------|----------------------------------------------------------------------------|
+    | a[0] | the engine, as SoftLanding-v0's: <= 0 off, else 60 % + 40 % a[0]; one start |
+    | a[1] | gimbal command x `gimbal_limit`, followed at most at `gimbal_rate_limit`    |
+    | a[2] | thrusters: a pitch moment x `rcs_torque`; gas in `info["rcs_impulse"]`      |
 
     ## Observation Space
     ``Box(low, high, (13,), float32)``:
