@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from softland_env import ENV_ID, ENV_IDS, env_params, family_of_id
+from softland_env.family import env_ids
 from softland_env.io import strict_json
 
 
@@ -365,7 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true")
     ev.add_argument(
         "--env",
-        choices=ENV_IDS,
+        choices=env_ids(),  # every id registered by now, a family imported after softland too
         default=ENV_ID,
         help="the env (its settings and scenario dispersion; default %(default)s)",
     )

@@ -943,7 +943,8 @@ def tune_main(argv: Sequence[str]) -> int:
     import argparse
 
     from agents.train import TrainArgs
-    from softland_env import ENV_ID, ENV_IDS
+    from softland_env import ENV_ID
+    from softland_env.family import env_ids
 
     p = argparse.ArgumentParser(
         prog="softland tune",
@@ -955,7 +956,7 @@ def tune_main(argv: Sequence[str]) -> int:
     p.add_argument("--trials", type=int, required=True, help="new trials in this run")
     p.add_argument(
         "--env",
-        choices=ENV_IDS,
+        choices=env_ids(),
         default=ENV_ID,
         help="the env every trial trains on and is scored on (its validation sets; its entry of "
         "the recipe; default %(default)s)",
