@@ -42,7 +42,10 @@ from typing import Any
 
 import numpy as np
 
-WIDTH, HEIGHT = 640, 480
+WIDTH, HEIGHT = 720, 480
+#: The columns between the read-outs (left) and the gauges (right): the stage is kept there.
+FREE_LEFT, FREE_RIGHT = 216, 588
+CENTRE_COL = 0.5 * (FREE_LEFT + FREE_RIGHT)
 FPS = 25
 
 STAGE_LENGTH = 40.0  # [m], nozzle exit to the top of the interstage
@@ -92,16 +95,21 @@ def _smooth(t: float) -> float:
     return t * t * (3.0 - 2.0 * t)
 
 
-def camera(
-    x: float, h: float, width: int = WIDTH, height: int = HEIGHT
-) -> tuple[float, float, float]:
-    """``(scale [px/m], centre x [m], altitude of the bottom row [m])`` for a stage at ``(x, h)``.
+def _signed(value: float) -> str:
+    """``value`` to one decimal with its sign, never "-0.0"."""
+    return f"{round(value, 1) + 0.0:+.1f}"
+
+
+def camera(x: float, h: float, height: int = HEIGHT) -> tuple[float, float, float]:
+    """``(scale [px/m], x [m] at column CENTRE_COL, altitude of the bottom row [m])`` for a stage
+    at ``(x, h)``.
 
     Low down the view holds the ground (its bottom ``GROUND_FRACTION`` below the pad line) and the
     whole stage, and is as small as that allows (at least ``VIEW_MIN`` tall); higher up it is
     ``VIEW_MAX`` tall and follows the stage, which rises from the top of the picture toward its
-    middle. Horizontally the view centres between the pad and the stage while both fit, else it
-    keeps the stage 35 % of the width from the centre. Every output is continuous in ``(x, h)``."""
+    middle. Horizontally the free columns (between the read-outs and the gauges) centre between the
+    pad and the stage while both fit, else keep the stage 40 % of their width from their centre.
+    Every output is continuous in ``(x, h)``."""
     h = max(h, 0.0)
     top_margin = 8.0
     view_fit = (h + STAGE_LENGTH + top_margin) / (1.0 - GROUND_FRACTION - 0.12)
@@ -113,8 +121,8 @@ def camera(
         top_share = 0.88 - 0.26 * _smooth((h - h_switch) / 450.0)
         bottom = h + STAGE_LENGTH + top_margin - top_share * view
     scale = height / view
-    view_w = width / scale
-    centre = x - float(np.clip(x / 2.0, -0.35 * view_w, 0.35 * view_w))
+    free_w = (FREE_RIGHT - FREE_LEFT) / scale
+    centre = x - float(np.clip(x / 2.0, -0.4 * free_w, 0.4 * free_w))
     return scale, centre, bottom
 
 
@@ -188,6 +196,7 @@ class PlanarRenderer:
         self._clouds = self._make_clouds()
         self._glow = self._make_glow(64)
         self._body_sprite = self._make_body()
+        self._dust = self._make_dust(48)
         rng = np.random.default_rng(99)
         self._scrub = [
             (
@@ -312,7 +321,7 @@ class PlanarRenderer:
 
     def _col(self, x: float) -> float:
         scale, centre, _ = self._cam
-        return WIDTH / 2.0 + (x - centre) * scale
+        return CENTRE_COL + (x - centre) * scale
 
     def _row(self, y: float) -> float:
         scale, _, bottom = self._cam
@@ -368,6 +377,21 @@ class PlanarRenderer:
             del px_alpha
             clouds.append((cx, alt, width, sprite))
         return clouds
+
+    def _make_dust(self, radius: int) -> Any:
+        """A soft round puff of dust (alpha falling off as a Gaussian)."""
+        pg = self.pg
+        yy, xx = np.mgrid[-radius:radius, -radius:radius].astype(np.float64) + 0.5
+        d2 = (xx**2 + yy**2) / radius**2
+        alpha = np.clip(1.15 * np.exp(-2.5 * d2) - 0.08, 0.0, 1.0)
+        shade = np.clip(0.5 + 0.5 * yy / radius, 0.0, 1.0)
+        rgb = np.stack([196 - 40 * shade, 184 - 40 * shade, 164 - 40 * shade], axis=-1)
+        puff = pg.Surface((2 * radius, 2 * radius), pg.SRCALPHA)
+        pg.surfarray.blit_array(puff, np.transpose(rgb.astype(np.uint8), (1, 0, 2)))
+        px_alpha = pg.surfarray.pixels_alpha(puff)
+        px_alpha[:] = np.transpose((alpha * 255).astype(np.uint8))
+        del px_alpha
+        return puff
 
     def _make_glow(self, radius: int) -> Any:
         pg = self.pg
@@ -756,21 +780,22 @@ class PlanarRenderer:
             k = min((reach - origin[1]) / length, 1.0) * min(throttle, 1.0)
             hit = origin[0] + direction[0] * (origin[1] / max(-direction[1], 1e-6))
             hx, hy = self._pt(hit, 0.0)
-            size = int(max(8.0, 16.0 * scale * k))
+            size = int(max(8.0, 24.0 * scale * k))
             gsurf = pg.transform.smoothscale(self._glow, (size * 2, max(size // 2, 2)))
             surf.blit(gsurf, (hx - size, hy - size // 4), special_flags=pg.BLEND_ADD)
             gfx = pg.gfxdraw
-            for i in range(14):
+            for i in range(18):
                 side = -1.0 if i % 2 else 1.0
-                spread = (2.0 + 22.0 * k) * ((i // 2 + 1) / 7.0) ** 0.8
+                ring = (i // 2 + 1) / 9.0
                 phase = math.sin(3.1 * t + 1.7 * i)
-                dx = side * spread * (1.0 + 0.08 * phase)
-                dy = 0.6 + 1.2 * (i // 2) / 7.0 * k * (1.0 + 0.3 * phase)
-                rad = (1.2 + 2.8 * k) * (0.6 + 0.5 * (i // 2) / 7.0)
+                dx = side * (2.0 + 24.0 * k) * ring**0.8 * (1.0 + 0.08 * phase)
+                dy = 1.0 + 4.0 * ring * k * (1.0 + 0.3 * phase)
+                rad = (2.0 + 5.0 * k) * (0.6 + 0.8 * ring)
                 px, py = self._pt(hit + dx, dy)
-                gfx.filled_circle(
-                    surf, px, py, max(1, int(rad * scale)), (196, 184, 160, int(40 + 70 * k))
-                )
+                size = max(2, int(2.0 * rad * scale))
+                puff = pg.transform.smoothscale(self._dust, (size, size))
+                puff.set_alpha(int(min(255.0, 140.0 + 200.0 * k * (1.0 - 0.4 * ring))))
+                surf.blit(puff, (px - size // 2, py - size // 2))
 
     def _draw_puffs(self, surf: Any, st: dict[str, float]) -> None:
         cmd = st["thrusters"]
@@ -871,7 +896,7 @@ class PlanarRenderer:
 
     def _draw_readouts(self, surf: Any, st: dict[str, float]) -> None:
         pg = self.pg
-        x0, y0, w = 46, 10, 196
+        x0, y0, w = 46, 10, FREE_LEFT - 46
         rows = 9
         self._panel(surf, (x0, y0, w, 20 * (rows if st["time"] >= 0.0 else rows - 1) + 10))
         near = st["altitude"] < 60.0
@@ -885,13 +910,13 @@ class PlanarRenderer:
             ),
             (
                 "LATERAL",
-                f"{st['lateral_speed']:+.1f} m/s",
+                f"{_signed(st['lateral_speed'])} m/s",
                 self._grade(abs(st["lateral_speed"]), self.max_lateral, near),
             ),
-            ("TILT", f"{tilt:+.1f}\u00b0", self._grade(abs(tilt), self.max_tilt, near)),
-            ("PITCH RATE", f"{st['pitch_rate'] / _DEG:+.1f}\u00b0/s", _VALUE),
+            ("TILT", f"{_signed(tilt)}\u00b0", self._grade(abs(tilt), self.max_tilt, near)),
+            ("PITCH RATE", f"{_signed(st['pitch_rate'] / _DEG)}\u00b0/s", _VALUE),
             ("THROTTLE", f"{100.0 * st['throttle']:.0f} %", _VALUE),
-            ("GIMBAL", f"{st['gimbal'] / _DEG:+.1f}\u00b0", _VALUE),
+            ("GIMBAL", f"{_signed(st['gimbal'] / _DEG)}\u00b0", _VALUE),
             ("FUEL", f"{st['fuel']:.0f} kg", _VALUE),
         ]
         if st["time"] >= 0.0:
@@ -901,15 +926,16 @@ class PlanarRenderer:
             self._text(surf, label, (x0 + 10, y), _LABEL)
             self._text(surf, value, (x0 + w - 10, y), colour, align="right")
         # bars under throttle and fuel, a centred bar for the gimbal
-        bx, bw = x0 + 96, 40
+        bw = 64
+        bx = x0 + w - 10 - bw
         for i, frac, colour in (
             (5, min(st["throttle"], 1.0), (255, 160, 40)),
             (7, st["fuel_fraction"], (90, 190, 255)),
         ):
-            y = y0 + 8 + 20 * i + 14
+            y = y0 + 8 + 20 * i + 15
             pg.draw.rect(surf, (70, 78, 94), (bx, y, bw, 3))
             pg.draw.rect(surf, colour, (bx, y, int(bw * frac), 3))
-        y = y0 + 8 + 20 * 6 + 14
+        y = y0 + 8 + 20 * 6 + 15
         pg.draw.rect(surf, (90, 96, 110), (bx, y, bw, 3))
         g = 0.0 if self.gimbal_limit <= 0 else max(min(st["gimbal"] / self.gimbal_limit, 1.0), -1.0)
         mid = bx + bw // 2
@@ -988,11 +1014,16 @@ class PlanarRenderer:
         self._text(surf, "WIND", (x0 + 8, y0 + 5), _LABEL, self._font_small)
         total = st["wind"] + st["gust"]
         self._text(
-            surf, f"{total:+.1f} m/s", (x0 + w - 8, y0 + 4), _VALUE, self._font_small, align="right"
+            surf,
+            f"{_signed(total)} m/s",
+            (x0 + w - 8, y0 + 4),
+            _VALUE,
+            self._font_small,
+            align="right",
         )
         self._text(
             surf,
-            f"steady {st['wind']:+.1f}  gust {st['gust']:+.1f}",
+            f"steady {_signed(st['wind'])}  gust {_signed(st['gust'])}",
             (x0 + 8, y0 + h - 15),
             _LABEL,
             self._font_small,
