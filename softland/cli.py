@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from softland_env import ENV_ID, ENV_IDS, env_params, family_of_id
+from softland_env import ENV_ID, env_params, family_of_id
 from softland_env.family import env_ids
 from softland_env.io import strict_json
 
@@ -64,7 +64,7 @@ def canonical_command(parser: argparse.ArgumentParser, args: argparse.Namespace)
         value = getattr(args, option)
         if value is None or (defaults is not None and value == getattr(defaults, option)):
             continue
-        if option == "env" and list(value) == list(ENV_IDS):  # every env: the default
+        if option == "env" and list(value) == list(env_ids()):  # every env: the default
             continue
         words += _option_words(option, value)
     return " ".join(shlex.quote(w) for w in [*words, *suffix])
@@ -341,6 +341,22 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
     return 0
 
 
+def _policy_help() -> str:
+    """The --policy help, from the policy registry: every family's baselines by name."""
+    from softland import registry
+
+    by_family: dict[str, list[str]] = {}
+    for spec in registry.BASELINE_SPECS:
+        if spec.evaluable:
+            by_family.setdefault(spec.family or "any", []).append(spec.name)
+    baselines = "; ".join(f"{fam}: {', '.join(names)}" for fam, names in by_family.items())
+    return (
+        f"a baseline ({baselines}), a shipped agent of the env (ppo, sac, ...; NAME@ENV for "
+        "one trained for another env of its family), MODULE:FACTORY (a function of the env's "
+        "settings returning a policy), or the path of a saved SB3 model"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="softland", description="SoftLanding-v0: rocket soft-landing benchmark"
@@ -351,10 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--policy",
         required=True,
-        help="open-loop, lqr, guidance, filtered-guidance, two-phase-guidance, "
-        "two-phase-filtered-guidance, a shipped agent of the env "
-        "(ppo, sac, ...; NAME@ENV for one trained for another env), or the path "
-        "of a saved SB3 model",
+        help=_policy_help(),
     )
     ev.add_argument("--episodes", type=int, default=1000)
     ev.add_argument("--seed", type=int, default=None, help="scenario seed (default: the split's)")
@@ -446,10 +459,13 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument(
         "--env",
         action="append",
-        choices=ENV_IDS,
+        choices=env_ids(),
         default=None,
         help="an env to rank (repeatable; default: all of them)",
     )
+    from softland import record
+
+    record.add_parser(sub)
 
     sub.add_parser(
         "train",
@@ -482,7 +498,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "leaderboard" and args.env is None:
-        args.env = list(ENV_IDS)
+        args.env = list(env_ids())
     try:
         if args.command == "evaluate":
             return cmd_evaluate(args)
@@ -490,6 +506,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_reproduce(args, canonical_command(parser, args))
         if args.command == "leaderboard":
             return cmd_leaderboard(args, canonical_command(parser, args))
+        if args.command == "record":
+            from softland import record
+
+            return record.run(args)
     except (UserError, ValueError, OSError) as exc:  # OSError: a path that cannot be written
         print(f"softland {args.command}: error: {exc}", file=sys.stderr)
         return 2

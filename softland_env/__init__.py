@@ -22,9 +22,12 @@ from softland_env.family import (
     family_of_params,
 )
 from softland_env.params import HARD_PARAMS, EnvParams
+from softland_env.vertical import ENV_ID, HARD_ENV_ID, VERTICAL, SoftLandingEnv
+
+# isort: split
+# The families register in this order (the order of ENV_IDS): the vertical one first.
 from softland_env.planar.family import PLANAR, PLANAR_ENV_ID, SoftLandingPlanarEnv
 from softland_env.planar.params import PlanarParams
-from softland_env.vertical import ENV_ID, HARD_ENV_ID, VERTICAL, SoftLandingEnv
 
 __version__ = "0.5.0"
 

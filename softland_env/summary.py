@@ -224,9 +224,13 @@ def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, flo
 def clopper_pearson_upper(failures: int, n: int, confidence: float = 0.95) -> float:
     """One-sided upper ``confidence`` bound of a binomial rate (exact, from scipy's beta
     distribution): the rate p with P(X <= failures | n, p) = 1 - confidence."""
-    if n <= 0:
-        return math.nan
-    if failures >= n:
+    if isinstance(n, bool) or int(n) != n or n <= 0:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if isinstance(failures, bool) or int(failures) != failures or not 0 <= failures <= n:
+        raise ValueError(f"failures must be an integer in [0, n={n}], got {failures!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    if failures == n:
         return 1.0
     from scipy.stats import beta
 
@@ -331,7 +335,8 @@ _MOMENT_FIELDS = ("landed", "v_mean", "v_m2", "v_m3", "v_m4")
 def summarize_records(
     records: Mapping[str, np.ndarray], family: EnvFamily | None = None
 ) -> dict[str, Any]:
-    """The summary of one set of per-episode records (:func:`partials` then :func:`from_partials`)."""
+    """The summary of one set of per-episode records: :func:`partials`, then
+    :func:`from_partials`."""
     return from_partials([partials(records, family)], records["landing_speed"], family)
 
 

@@ -59,6 +59,9 @@ def test_clopper_pearson_upper_bound(n):
         # the defining property: k or fewer failures has probability 5 % at the bound
         assert stats.binom.cdf(k, n, clopper_pearson_upper(k, n)) == pytest.approx(0.05, rel=1e-6)
     assert clopper_pearson_upper(n, n) == 1.0
+    for bad in ((-1, n), (n + 1, n), (1.5, n), (0, 0)):
+        with pytest.raises(ValueError):
+            clopper_pearson_upper(*bad)
 
 
 # -- scenarios and merging (no Ray) ----------------------------------------------------------------
