@@ -77,9 +77,29 @@ _BASE_FIELDS = (
 )
 
 
+#: Records the generic keys already reduce (moments, quantiles, fuel): no ``*_mean`` of their own.
+_GENERIC_RECORDS = ("landing_speed", "fuel_used", "is_success")
+
+
 def stats_of(family: EnvFamily | None) -> tuple[SummaryStat, ...]:
-    """The summary statistics of a family beyond the generic moments: ``p_success`` first."""
-    return (SUCCESS, *(family.summary_stats if family is not None else ()))
+    """The summary statistics of a family beyond the generic moments: ``p_success`` first, then
+    one per record column (a flag's rate ``p_<name>``, a float's mean ``<name>_mean``), so a
+    record column added to a family reaches every summary by itself, then the family's own
+    :class:`~softland_env.family.SummaryStat` entries."""
+    out = [SUCCESS]
+    if family is not None:
+        for col in family.record_columns:
+            if col.name in _GENERIC_RECORDS:
+                continue
+            if col.kind == "bool":
+                out.append(SummaryStat(f"p_{col.name}", col.name, "rate", col.doc))
+            else:
+                out.append(SummaryStat(f"{col.name}_mean", col.name, "mean", col.doc))
+        out += family.summary_stats
+    keys = [s.key for s in out]
+    if len(set(keys)) != len(keys):
+        raise ValueError(f"summary statistics with the same key: {keys}")
+    return tuple(out)
 
 
 def partial_fields(family: EnvFamily | None) -> tuple[str, ...]:
@@ -152,6 +172,8 @@ def partials(records: Mapping[str, np.ndarray], family: EnvFamily | None = None)
         row[f["same_sum"]] = float(same.sum())
         row[f["same_ratio_sum"]] = float(np.sum(same_speed_ratios(fuel, same)))
     for stat in stats_of(family):
+        if stat.column.partition("<=")[0] not in records:
+            continue  # not recorded here: the statistic is left out of the summary
         values = _stat_values(stat, records)
         finite = values[np.isfinite(values)]
         row[f[f"{stat.key}:count"]] = finite.size
@@ -307,6 +329,8 @@ def from_partials(
     for stat in stats_of(family):
         count = col[f"{stat.key}:count"].sum()
         total = math.fsum(col[f"{stat.key}:sum"])
+        if count == 0 and stat.reduce == "rate":
+            continue  # not recorded
         if stat.reduce == "rate":
             k = int(round(total))
             out[stat.key] = k / n if n else math.nan

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from softland_env.family import EnvFamily, RecordColumn, SummaryStat, register_family
+from softland_env.family import EnvFamily, RecordColumn, register_family
 
 TOY_ID = "ToyDescent-v0"
 SCENARIO_KEYS = ("height", "speed")
@@ -217,7 +217,7 @@ TOY = register_family(
         check_scenario_array=check_scenario_array,
         record_columns=RECORDS,
         record_blocks=record_blocks,
-        summary_stats=(SummaryStat("peak_thrust_mean", "peak_thrust", "mean", "mean peak"),),
+        summary_stats=(),
         ids={TOY_ID: ToyParams()},
     )
 )

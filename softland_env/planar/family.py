@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from softland_env.env import LandingEnv
-from softland_env.family import EnvFamily, RecordColumn, SummaryStat, register_family
+from softland_env.family import EnvFamily, RecordColumn, register_family
 from softland_env.planar import transition as tr
 from softland_env.planar.params import PlanarParams
 from softland_env.planar.records import CRITERIA, RECORD_BOOL_KEYS, RECORD_FLOAT_KEYS, record_blocks
@@ -79,17 +79,6 @@ RECORD_COLUMNS = tuple(RecordColumn(k, "float", _UNITS[k], k) for k in RECORD_FL
     RecordColumn(k, "bool", "-", CRITERIA.get(k, k)) for k in RECORD_BOOL_KEYS
 )
 
-#: Summary statistics of the family: one rate per touchdown criterion, the touchdown's lateral
-#: figures and the thrusters' gas.
-SUMMARY_STATS = (
-    *(SummaryStat(f"p_{c}", c, "rate", CRITERIA[c]) for c in CRITERIA),
-    SummaryStat("miss_distance_mean", "miss_distance", "mean", "mean |x| at touchdown [m]"),
-    SummaryStat("lateral_speed_mean", "lateral_speed", "mean", "mean |vx| at touchdown [m/s]"),
-    SummaryStat("tilt_mean", "tilt", "mean", "mean |tilt| at touchdown [deg]"),
-    SummaryStat("rcs_impulse_mean", "rcs_impulse", "mean", "mean cold-gas impulse [N s]"),
-)
-
-
 def check_scenario_array(scenarios: np.ndarray) -> np.ndarray:
     """An (N, 12) array in SCENARIO_KEYS order, finite, relative deviations > -1."""
     arr = np.asarray(scenarios, dtype=np.float64)
@@ -131,7 +120,7 @@ PLANAR = register_family(
         check_scenario_array=check_scenario_array,
         record_columns=RECORD_COLUMNS,
         record_blocks=record_blocks,
-        summary_stats=SUMMARY_STATS,
+        summary_stats=(),
         ids={PLANAR_ENV_ID: PlanarParams()},
         renderer=_renderer,
         leaderboard_columns=(
