@@ -32,7 +32,7 @@ GIF_FPS = 12.5
 #: Most frames in a GIF: a longer episode keeps every k-th frame for a larger k.
 GIF_MAX_FRAMES = 240
 #: Widest GIF [px]: wider frames are scaled down (the aspect ratio kept).
-GIF_MAX_WIDTH = 640
+GIF_MAX_WIDTH = 720
 
 _VIDEO_EXTRA = "pip install 'softland[video]'"
 
@@ -178,14 +178,17 @@ def record_episode(
 
 
 def _write_gif(output: Path, frames: list[np.ndarray], durations: list[int]) -> None:
-    """An animated GIF, small: one palette for every frame (255 colours from a sample of them,
-    without dithering), and in each frame after the first the pixels unchanged since the previous
-    one left transparent (Pillow's ``optimize``), so that a still sky costs nothing."""
+    """An animated GIF, small: one palette for every frame (255 colours from a sample of them, by
+    Pillow's fast octree, which keeps the rare saturated colours of a flame; no dithering), and
+    in each frame after the first the pixels unchanged since the previous one left transparent
+    (Pillow's ``optimize``), so that a still sky costs nothing."""
     from PIL import Image
 
     pick = sorted({*range(0, len(frames), max(1, len(frames) // 16)), len(frames) - 1})
     sample = Image.fromarray(np.concatenate([frames[i] for i in pick], axis=0))
-    palette = sample.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    palette = sample.quantize(
+        colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+    )
     images = [
         Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
     ]

@@ -206,7 +206,9 @@ class PlanarRenderer:
             )
             for _ in range(260)
         ]
+        # (x, altitude) of each state drawn this episode, and of the stage's middle
         self._track: list[tuple[float, float]] = []
+        self._middles: list[tuple[float, float]] = []
         self._last: tuple[float, float, float] | None = None  # time, pitch rate, rcs impulse
         self._map_range = 0.0
 
@@ -293,10 +295,15 @@ class PlanarRenderer:
         t = st["time"]
         if self._track and t >= 0.0 and self._last is not None and t < self._last[0]:
             self._track = []  # a new episode
+            self._middles = []
             self._map_range = 0.0
         point = (st["x"], max(st["altitude"], 0.0))
         if not self._track or self._track[-1] != point:
             self._track.append(point)
+            half = 0.5 * STAGE_LENGTH
+            self._middles.append(
+                (point[0] + half * math.sin(st["pitch"]), point[1] + half * math.cos(st["pitch"]))
+            )
         self._last = (t, st["pitch_rate"], get("rcs_impulse", math.nan))
         return st
 
@@ -526,7 +533,7 @@ class PlanarRenderer:
         scale = self._cam[0]
         if scale < 1.5:
             return
-        base_x = self.pad_radius + 14.0
+        base_x = -(self.pad_radius + 14.0)  # left of the pad, clear of the gauges
         pole = 9.0
         top = (base_x, pole)
         pg.draw.line(
@@ -556,9 +563,9 @@ class PlanarRenderer:
         if len(self._track) < 2:
             return
         gfx = self.pg.gfxdraw
-        step = max(1, len(self._track) // 300)
-        for x, y in self._track[:-1:step]:
-            px, py = self._pt(x, y + STAGE_LENGTH * 0.4)
+        step = max(1, len(self._middles) // 300)
+        for x, y in self._middles[:-1:step]:
+            px, py = self._pt(x, y)
             if 0 <= px < WIDTH and 0 <= py < HEIGHT:
                 gfx.pixel(surf, px, py, (255, 255, 255, 110))
 
@@ -763,10 +770,10 @@ class PlanarRenderer:
         scale = self._cam[0]
         if scale > 2.5:
             gfx = pg.gfxdraw
-            for k in range(1, 4):
-                d = 1.6 * k
+            for j in range(1, 4):
+                d = 1.6 * j
                 cx, cy = self._pt(origin[0] + direction[0] * d, origin[1] + direction[1] * d)
-                rr = max(1, int(0.28 * scale * (1.0 - 0.2 * k)))
+                rr = max(1, int(0.28 * scale * (1.0 - 0.2 * j)))
                 gfx.filled_circle(surf, cx, cy, rr, (255, 255, 255, 170))
         # glow around the nozzle
         size = int(max(16.0, min(7.0 * scale * (0.6 + throttle), 360.0)))
