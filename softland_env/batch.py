@@ -582,7 +582,7 @@ class EnvBatch:
             if self.family.renderer is None:
                 raise NotImplementedError(f"the {self.family.name} family has no renderer")
             self._renderer = self.family.renderer(self.params, self.render_mode == "human")
-        return self._renderer.draw(self.state[i], self.cfg)
+        return self._renderer.draw(self.state[i], self.cfg, self.physical[i])
 
     def close(self) -> None:
         if self._renderer is not None:

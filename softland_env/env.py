@@ -142,7 +142,7 @@ class LandingEnv(gym.Env):
             if self._family.renderer is None:
                 raise NotImplementedError(f"the {self._family.name} family has no renderer")
             self._renderer = self._family.renderer(self.params, self.render_mode == "human")
-        return self._renderer.draw(self._state, self._cfg)
+        return self._renderer.draw(self._state, self._cfg, self._physical)
 
     def close(self) -> None:
         if self._renderer is not None:

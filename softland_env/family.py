@@ -98,7 +98,7 @@ class EnvFamily:
     ids: Mapping[str, Any]
     #: ``fuel_bound(params, scenarios, landing_speed=None) -> (bound [kg], extra)``, or None.
     fuel_bound: Callable[..., tuple[np.ndarray, Any]] | None = None
-    #: ``renderer(params, human) -> object with draw(state_row, cfg) and close()``.
+    #: ``renderer(params, human) -> object with draw(state_row, cfg, physical_row) and close()``.
     renderer: Callable[[Any, bool], Any] | None = None
     #: Gymnasium entry points of the family's env classes.
     entry_point: str = "softland_env.env:LandingEnv"

@@ -63,7 +63,9 @@ class Renderer:
         self._background[GROUND:] = (70, 80, 60)
         self._background[GROUND - 4 : GROUND, 120:240] = (60, 60, 60)  # landing pad
 
-    def draw(self, state: np.ndarray, cfg: np.ndarray) -> np.ndarray | None:
+    def draw(
+        self, state: np.ndarray, cfg: np.ndarray, physical: np.ndarray | None = None
+    ) -> np.ndarray | None:
         img = self._background.copy()
         h = float(state[tr.S_ALTITUDE])
         v = float(state[tr.S_SPEED])
