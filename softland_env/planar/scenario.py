@@ -36,7 +36,7 @@ SCENARIO_UNITS: dict[str, str] = {
 #:
 #: The first seven are the study's (the engine's two are 0, as in SoftLanding-v0). The planar ones
 #: are chosen so that nearly every x1 scenario can still be landed on the pad. Measured with this
-#: model (docs/planar-physics-draft.md, "Divert budget"): the burn can remove about 15 m of offset
+#: model (docs/physics.md, "Divert budget"): the burn can remove about 15 m of offset
 #: with a +-5 deg thrust tilt (21 m at +-8 deg), and body lift in the coast about 10 m more (the
 #: thrusters can hold only ~2 deg of tilt against the restoring aerodynamic moment). Uncorrected,
 #: 1 sigma of each variable leaves at ignition (x + 2.6 s * vx, the offset the burn must remove):
