@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from baselines.cascade import CascadeGuidancePolicy
 from baselines.filtered_guidance import FilteredGuidancePolicy, TwoPhaseFilteredGuidancePolicy
 from baselines.guidance import GuidancePolicy, TwoPhaseGuidancePolicy
 from baselines.lqr import LQRPolicy
@@ -61,6 +62,9 @@ BASELINES: tuple[Baseline, ...] = (
         TwoPhaseFilteredGuidancePolicy,
         tunable=True,
         frontier_envs=(HARD,),
+    ),
+    Baseline(
+        "cascade-guidance", "ours: cascade, lateral ZEM", CascadeGuidancePolicy, family="planar"
     ),
 )
 
