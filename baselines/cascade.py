@@ -80,6 +80,7 @@ DEFAULT_GAINS: dict[str, float] = {
     "lead_time": 0.9,
     "attitude_frequency": 2.78,
     "attitude_damping": 0.9,
+    "max_turn_rate": 8.0,
     "wind_forgetting": 0.99,
     "wind_feedforward": 1.0,
 }
@@ -97,7 +98,8 @@ GAIN_RANGES: dict[str, tuple[float, float, bool]] = {
     "coast_max_tilt": (0.0, 90.0, False),
     "lead_time": (0.0, math.inf, False),
     "attitude_frequency": (0.0, math.inf, True),
-    "attitude_damping": (0.0, math.inf, False),
+    "attitude_damping": (0.0, math.inf, True),
+    "max_turn_rate": (0.0, math.inf, True),
     "wind_forgetting": (0.0, 1.0, False),
     "wind_feedforward": (0.0, 1.0, False),
 }
@@ -348,7 +350,11 @@ class CascadeGuidancePolicy:
         )
         # -- attitude loop -----------------------------------------------------------------
         w = self.attitude_frequency
-        alpha = w * w * (th_des - th) - 2.0 * self.attitude_damping * w * m.pitch_rate
+        # PD as two loops: tilt error -> wanted pitch rate (bounded), rate error -> acceleration
+        zeta = max(self.attitude_damping, 1e-6)
+        q_max = self.max_turn_rate * _DEG
+        q_des = np.clip(w / (2.0 * zeta) * (th_des - th), -q_max, q_max)
+        alpha = 2.0 * zeta * w * (q_des - m.pitch_rate)
         u_n = ux * cos_th + v * sin_th
         m_aero = -s.cp_offset * (kappa + normal) * mass * rho * airspeed * u_n
         moment = s.pitch_inertia * alpha - m_aero
