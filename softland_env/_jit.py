@@ -10,15 +10,25 @@ and a fork-safe threading layer.
   file and numba's version): any edit gives a fresh folder. Root: ``$SOFTLAND_CACHE_DIR``, else
   ``$XDG_CACHE_HOME/softland/numba``, else ``~/.cache/softland/numba``; ``SOFTLAND_NUMBA_CACHE=0``
   turns caching off; an unwritable root does too.
-- Threads: the threaded kernel uses numba's ``workqueue`` layer unless ``NUMBA_THREADING_LAYER`` is
-  set. GNU OpenMP (numba's default pick where installed) kills a child forked from a process that
-  used it ("fork() called from a process already using GNU OpenMP"); workqueue survives a fork.
+- Threads: the threaded kernels run on numba's ``tbb`` layer where Intel TBB is installed (the
+  ``tbb`` wheel, part of ``softland[fast]``), else on its ``workqueue`` layer;
+  ``NUMBA_THREADING_LAYER`` overrides the pick. Both survive a fork (numba shuts TBB's workers
+  down before a fork from the main thread and starts them again after it, in parent and child).
+  GNU OpenMP, numba's pick where installed and TBB is not, kills a child forked from a process
+  that used it ("fork() called from a process already using GNU OpenMP"), so it is never picked
+  here. workqueue wakes its threads slowly: on 2 cores the threaded vector env kernel was no
+  faster than the serial one on it, 2.0x faster on TBB. The wheel puts ``libtbb.so.12`` in
+  ``<prefix>/lib``, which the dynamic loader does not search, and numba only tries the bare name,
+  so :func:`_load_tbb` loads it by path first.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
+import importlib
 import os
+import sys
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -37,10 +47,63 @@ except ImportError:  # pragma: no cover - exercised in a subprocess test
     numba = None  # type: ignore[assignment]
     HAVE_NUMBA = False
 
-#: The threading layer the threaded kernel runs on (see the module docstring).
-THREADING_LAYER = os.environ.get("NUMBA_THREADING_LAYER", "workqueue")
-if HAVE_NUMBA and "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = THREADING_LAYER  # type: ignore[attr-defined]
+#: numba's TBB layer needs TBB 2021.6 or later (its ``TBB_runtime_interface_version``).
+_TBB_MIN_INTERFACE = 12060
+_TBB_NAMES = {"linux": "libtbb.so.12", "darwin": "libtbb.12.dylib", "win32": "tbb12.dll"}
+
+
+def _tbb_candidates() -> list[str]:
+    """Where a TBB runtime may be: its bare name (the loader's own search, conda's rpath), then
+    the ``lib`` folder of each install prefix pip may have put the ``tbb`` wheel's files in."""
+    name = _TBB_NAMES.get(sys.platform)
+    if name is None:
+        return []
+    import site
+    import sysconfig
+
+    prefixes = [sysconfig.get_path("data"), sys.prefix, sys.base_prefix, site.USER_BASE]
+    folder = "Library/bin" if sys.platform == "win32" else "lib"
+    paths = [name]
+    for prefix in prefixes:
+        if prefix:
+            path = os.path.join(prefix, folder, name)
+            if path not in paths and os.path.isfile(path):
+                paths.append(path)
+    return paths
+
+
+def _load_tbb() -> bool:
+    """Load a TBB runtime numba's ``tbb`` layer can use (process-wide, so numba's own lookup by
+    the bare name finds it); True if one is loaded and numba's TBB pool imports against it."""
+    mode = getattr(ctypes, "RTLD_GLOBAL", 0)
+    for path in _tbb_candidates():
+        try:
+            lib = ctypes.CDLL(path, mode=mode)
+            version = lib.TBB_runtime_interface_version
+            version.restype = ctypes.c_int
+            if version() < _TBB_MIN_INTERFACE:
+                continue
+            importlib.import_module("numba.np.ufunc.tbbpool")  # links against the loaded lib
+        except (OSError, AttributeError, ImportError):
+            continue
+        return True
+    return False
+
+
+def _pick_threading_layer() -> str:
+    if "NUMBA_THREADING_LAYER" in os.environ:
+        return os.environ["NUMBA_THREADING_LAYER"]
+    if not HAVE_NUMBA:
+        return "none"
+    layer = "tbb" if _load_tbb() else "workqueue"
+    numba.config.THREADING_LAYER = layer  # type: ignore[attr-defined]
+    return layer
+
+
+#: The threading layer the threaded kernels run on (see the module docstring): ``"tbb"`` where a
+#: TBB runtime loads, else ``"workqueue"``, or ``NUMBA_THREADING_LAYER`` when set (``"none"``
+#: without numba). Picked at import, before numba starts any thread.
+THREADING_LAYER = _pick_threading_layer()
 
 
 @cache

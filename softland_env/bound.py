@@ -56,11 +56,23 @@ def _fly_engine_programme(
     """:func:`fly_programme` with the engine's ignition delay [s] and lag [s]: the command is
     given the instant the altitude crosses ``trigger``, thrust starts ``delay`` later (located
     inside the cycle) and the flow follows ``flow_on`` with the lag."""
-    h, v, m = h0, v0, m0
-    t = 0.0
+    return _engine_programme_from(
+        h0, v0, m0, 0.0, 0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay,
+        lag, False,
+    )  # fmt: skip
+
+
+@njit
+def _engine_programme_from(
+    h, v, m, t, start, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag,
+    until_stop,
+):  # fmt: skip
+    """:func:`_fly_engine_programme` from cycle ``start`` of its free fall, at state (h, v, m)
+    and time t (the state that flight reaches there, from ``m0``). ``until_stop``: return as soon
+    as the engine stops above the ground (the stop altitude then fixes the shooting's miss)."""
     stop_altitude = -1.0
     if h > trigger:
-        for _ in range(MAX_CYCLES):
+        for _ in range(MAX_CYCLES - start):
             h, v, m, _f, elapsed, events, _s = advance(
                 h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, trigger, 1
             )
@@ -87,6 +99,8 @@ def _fly_engine_programme(
         t += elapsed
         if (events & EV_STOP) != 0 and stop_altitude < 0:
             stop_altitude = stop
+            if until_stop and stop_altitude > 0.0:
+                return -1.0, m0 - m, t, stop_altitude, t_ign
         if (events & EV_LEVEL) != 0:
             return v, m0 - m, t, stop_altitude, t_ign
         if (events & (EV_STOP | EV_BURNOUT)) != 0:
@@ -108,11 +122,22 @@ def fly_programme(
         return _fly_engine_programme(
             h0, v0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag
         )
-    h, v, m, flow = h0, v0, m0, 0.0
-    t = 0.0
+    return _programme_from(
+        h0, v0, m0, 0.0, 0, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, False
+    )
+
+
+@njit
+def _programme_from(
+    h, v, m, t, start, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, until_stop
+):
+    """The loop of :func:`fly_programme` (no delay, no lag) from cycle ``start`` of its free fall,
+    at state (h, v, m) and time t, the engine not yet lit. ``until_stop``: return as soon as the
+    engine stops above the ground (the stop altitude then fixes the shooting's miss)."""
+    flow = 0.0
     t_ign = -1.0
     stop_altitude = -1.0
-    for _ in range(MAX_CYCLES):
+    for _ in range(MAX_CYCLES - start):
         t_before = t
         h, v, m, flow, elapsed, events, stop, t_lit = advance_triggered(
             h,
@@ -132,6 +157,8 @@ def fly_programme(
             t_ign = t_before + t_lit
         if (events & EV_STOP) != 0 and stop_altitude < 0:
             stop_altitude = stop
+            if until_stop and stop_altitude > 0.0:
+                return -1.0, m0 - m, t, stop_altitude, t_ign
         if (events & EV_LEVEL) != 0:
             return v, m0 - m, t, stop_altitude, t_ign
     return -1.0, m0 - m, t, stop_altitude, t_ign
@@ -225,6 +252,106 @@ def free_fall_speed(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt):
     return v
 
 
+@njit
+def free_fall_table(h0, v0, m0, beta, drag_area, gravity, dry_mass, dt):
+    """The free fall with the engine never lit, cycle by cycle: ``(h, v, m, t, k)``, arrays of the
+    state and time at the start of each cycle ``j <= k``, where cycle ``k`` is the first whose
+    RK4 step ends at or below the ground (``h[k + 1]`` is that step's end); ``k = -1`` if the
+    stage is still above the ground after :data:`MAX_CYCLES` cycles.
+
+    Every free-fall cycle that does not reach the altitude level it watches (0, or an ignition
+    trigger) ends in the same state whatever that level is: the flights of :func:`fly_programme`
+    for any trigger, and :func:`free_fall_speed`, share these states up to the cycle that crosses
+    their level (:func:`trigger_cycle`), so the shooting flies each trial trigger from there.
+    """
+    size = 512
+    hs = np.empty(size)
+    vs = np.empty(size)
+    ms = np.empty(size)
+    ts = np.empty(size)
+    h, v, m, t = h0, v0, m0, 0.0
+    for j in range(MAX_CYCLES):
+        if j + 1 >= size:
+            size *= 2
+            hs2 = np.empty(size)
+            vs2 = np.empty(size)
+            ms2 = np.empty(size)
+            ts2 = np.empty(size)
+            hs2[: j + 1] = hs[: j + 1]
+            vs2[: j + 1] = vs[: j + 1]
+            ms2[: j + 1] = ms[: j + 1]
+            ts2[: j + 1] = ts[: j + 1]
+            hs, vs, ms, ts = hs2, vs2, ms2, ts2
+        hs[j] = h
+        vs[j] = v
+        ms[j] = m
+        ts[j] = t
+        # the level only decides whether the step is an event: -inf never is
+        h, v, m, _f, elapsed, _e, _s = advance(
+            h, v, m, 0.0, dt, beta, drag_area, gravity, dry_mass, -np.inf, 1
+        )
+        t += elapsed
+        hs[j + 1] = h
+        if h <= 0.0:
+            return hs, vs, ms, ts, j
+    return hs, vs, ms, ts, -1
+
+
+@njit
+def trigger_cycle(hs, k, level):
+    """The first free-fall cycle of :func:`free_fall_table` whose step ends at or below ``level``
+    (> 0), or 0 when the stage starts at or below it."""
+    if hs[0] <= level:
+        return 0
+    for j in range(k + 1):
+        if hs[j + 1] <= level:
+            return j
+    return k
+
+
+@njit
+def _fly_from_table(
+    hs, vs, ms, ts, k, m0, beta, drag_area, gravity, dry_mass, dt, trigger, flow_on, delay, lag,
+    until_stop,
+):  # fmt: skip
+    """:func:`fly_programme`'s flight (the same numbers), resumed from the free-fall cycle that
+    crosses ``trigger``."""
+    j = trigger_cycle(hs, k, trigger)
+    if delay > 0.0 or lag > 0.0:
+        return _engine_programme_from(
+            hs[j], vs[j], ms[j], ts[j], j, m0, beta, drag_area, gravity, dry_mass, dt, trigger,
+            flow_on, delay, lag, until_stop,
+        )  # fmt: skip
+    return _programme_from(
+        hs[j], vs[j], ms[j], ts[j], j, m0, beta, drag_area, gravity, dry_mass, dt, trigger,
+        flow_on, until_stop,
+    )  # fmt: skip
+
+
+@njit
+def _shoot_from_table(
+    hs, vs, ms, ts, k, m0, beta, drag_area, gravity, dry_mass, dt, flow_on, lo, hi, delay, lag,
+    target_speed,
+):  # fmt: skip
+    """:func:`shoot_trigger` (the same bisection, the same trigger bit for bit), each trial flown
+    from the free-fall table and only until its miss is known."""
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        vk, _fuel, _t, stop_altitude, _ti = _fly_from_table(
+            hs, vs, ms, ts, k, m0, beta, drag_area, gravity, dry_mass, dt, mid, flow_on, delay,
+            lag, True,
+        )  # fmt: skip
+        # programme_miss
+        miss = -stop_altitude - target_speed if stop_altitude > 0.0 else vk - target_speed
+        if miss > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-9:
+            break
+    return 0.5 * (lo + hi)
+
+
 def _bound_rows(
     h0,
     v0,
@@ -243,44 +370,72 @@ def _bound_rows(
 ):
     # rows are independent: shared out over numba's threads, the same numbers either way
     for i in prange(v0.shape[0]):
-        if target[i] > 0.0 and target[i] >= free_fall_speed(
+        hs, vs, ms, ts, k = free_fall_table(
             h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt
-        ):
-            out_trigger[i] = 0.0  # as fast as a fall with the engine never lit: no fuel at all
-            out_fuel[i] = 0.0
+        )
+        if k < 0:  # still falling after MAX_CYCLES cycles: the plain flights
+            _bound_row_plain(
+                i, h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
+                out_trigger, out_fuel,
+            )  # fmt: skip
             continue
-        trig = shoot_trigger(
-            h0,
-            v0[i],
-            m0[i],
-            beta[i],
-            drag_area[i],
-            gravity,
-            dry_mass,
-            dt,
-            flow,
-            1.0,
-            h0 - 1e-6,
-            delay[i],
-            lag[i],
-            target[i],
-        )
+        if target[i] > 0.0:
+            # free_fall_speed: its last cycle is the table's cycle k, watching the ground
+            _h, v_ff, _m, _f, _e, _ev, _s = advance(
+                hs[k], vs[k], ms[k], 0.0, dt, beta[i], drag_area[i], gravity, dry_mass, 0.0, 1
+            )
+            if target[i] >= v_ff:
+                out_trigger[i] = 0.0  # as fast as a fall with the engine never lit: no fuel
+                out_fuel[i] = 0.0
+                continue
+        trig = _shoot_from_table(
+            hs, vs, ms, ts, k, m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow, 1.0,
+            h0 - 1e-6, delay[i], lag[i], target[i],
+        )  # fmt: skip
         out_trigger[i] = trig
-        _vk, fuel, _t, _s, _ti = fly_programme(
-            h0,
-            v0[i],
-            m0[i],
-            beta[i],
-            drag_area[i],
-            gravity,
-            dry_mass,
-            dt,
-            trig,
-            flow,
-            delay[i],
-            lag[i],
-        )
+        _vk, fuel, _t, _s, _ti = _fly_from_table(
+            hs, vs, ms, ts, k, m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow,
+            delay[i], lag[i], False,
+        )  # fmt: skip
         out_fuel[i] = fuel
+
+
+@njit
+def _bound_row_plain(
+    i, h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow, out_trigger,
+    out_fuel,
+):  # fmt: skip
+    """Row ``i`` of :func:`_bound_rows` by the plain flights (:func:`shoot_trigger`,
+    :func:`fly_programme`): what the table-resumed flights reproduce bit for bit."""
+    if target[i] > 0.0 and target[i] >= free_fall_speed(
+        h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt
+    ):
+        out_trigger[i] = 0.0  # as fast as a fall with the engine never lit: no fuel at all
+        out_fuel[i] = 0.0
+        return
+    trig = shoot_trigger(
+        h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, flow, 1.0, h0 - 1e-6,
+        delay[i], lag[i], target[i],
+    )  # fmt: skip
+    out_trigger[i] = trig
+    _vk, fuel, _t, _s, _ti = fly_programme(
+        h0, v0[i], m0[i], beta[i], drag_area[i], gravity, dry_mass, dt, trig, flow, delay[i],
+        lag[i],
+    )  # fmt: skip
+    out_fuel[i] = fuel
+
+
+@njit
+def _bound_rows_plain(
+    h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow, out_trigger,
+    out_fuel,
+):  # fmt: skip
+    """:func:`_bound_rows` by the plain flights, serially: the reference the tests compare with."""
+    for i in range(v0.shape[0]):
+        _bound_row_plain(
+            i, h0, v0, m0, beta, drag_area, delay, lag, target, gravity, dry_mass, dt, flow,
+            out_trigger, out_fuel,
+        )  # fmt: skip
 
 
 _bound_batch = njit_parallel(_bound_rows)
@@ -301,7 +456,11 @@ def physical_values(params: EnvParams, scenarios: np.ndarray) -> np.ndarray:
 
 
 def fuel_bound(
-    params: EnvParams, scenarios: np.ndarray, landing_speed: np.ndarray | None = None
+    params: EnvParams,
+    scenarios: np.ndarray,
+    landing_speed: np.ndarray | None = None,
+    *,
+    _plain: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Perfect-knowledge fuel floor [kg] per scenario and the exact full-flow ignition altitude [m].
 
@@ -325,7 +484,7 @@ def fuel_bound(
         target = np.where(np.isfinite(target) & (target > 0.0), target, 0.0)
     trig = np.empty(n)
     fuel = np.empty(n)
-    _bound_batch(
+    (_bound_rows_plain if _plain else _bound_batch)(
         params.initial_altitude,
         p[:, 1].copy(),
         p[:, 0].copy(),

@@ -80,3 +80,38 @@ def test_one_home_for_the_shooting_kernels():
     assert not hasattr(programme, "fuel_bound")
     for name in ("fly_programme", "shoot_trigger"):
         assert getattr(programme, name) is getattr(bound_module, name)
+
+
+@pytest.mark.parametrize("env_id", ["SoftLanding-v0", "SoftLandingHard-v0"])
+def test_table_resumed_shooting_equals_the_plain_flights(env_id):
+    """The bound shoots each trial trigger from the shared free-fall table and stops a trial once
+    its miss is known; the plain flights (shoot_trigger, fly_programme from the start) give the
+    same triggers and fuel bit for bit, zero-speed and same-speed (landing speeds 0, soft, hard,
+    faster than the free fall, NaN and negative)."""
+    import gymnasium as gym
+
+    params = gym.make(env_id).unwrapped.params
+    scenarios = make_scenarios(
+        60, split="validation", dispersion_scale=3.0, dispersion=dict(params.dispersion)
+    )
+    rng = np.random.default_rng(5)
+    speeds = rng.choice([0.0, 0.4, 1.9, 6.0, 45.0, 500.0, np.nan, -1.0], size=len(scenarios))
+    for landing_speed in (None, speeds):
+        fast = fuel_bound(params, scenarios, landing_speed)
+        plain = fuel_bound(params, scenarios, landing_speed, _plain=True)
+        for a, b in zip(fast, plain, strict=True):
+            assert a.tobytes() == b.tobytes()
+    assert np.any(fast[0] == 0.0) and np.any(fast[0] > 0.0)  # both kinds of rows were exercised
+
+
+def test_free_fall_table_matches_free_fall_speed():
+    p = physical_values(EnvParams(), make_scenarios(5, split="test"))
+    base = EnvParams()
+    for row in p:
+        args = (base.initial_altitude, row[1], row[0], row[2], row[3], base.gravity)
+        args += (base.dry_mass, base.dt)
+        hs, vs, ms, ts, k = bound_module.free_fall_table(*args)
+        assert k > 0 and hs[k] > 0.0 >= hs[k + 1]
+        assert np.all(np.diff(hs[: k + 2]) < 0.0)
+        speed = bound_module.free_fall_speed(*args)
+        assert speed > vs[k] > 0.0

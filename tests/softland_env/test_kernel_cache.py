@@ -70,19 +70,25 @@ def test_edit_of_a_callee_is_never_served_stale(tmp_path):
 
 
 def _child(queue):
+    import numba
+
     from softland_env.vector import SoftLandingVectorEnv
 
     envs = SoftLandingVectorEnv(4096, parallel=True)
     envs.reset(seed=0)
     for _ in range(10):
         obs, *_ = envs.step(np.ones((4096, 1), dtype=np.float32))
-    queue.put(obs.tobytes())
+    queue.put((obs.tobytes(), numba.threading_layer()))
 
 
 def test_threaded_kernel_survives_fork():
     """Issue 10's sequence: step a threaded N=4096 vector env, fork, do it again in the child.
     Under GNU OpenMP the child was killed ("fork() called from a process already using GNU
-    OpenMP"); the workqueue layer survives, and the child computes the same numbers."""
+    OpenMP"); the layer picked (TBB where installed, else workqueue) survives, and the child
+    computes the same numbers on it."""
+    import numba
+
+    from softland_env._jit import THREADING_LAYER
     from softland_env.vector import SoftLandingVectorEnv
 
     envs = SoftLandingVectorEnv(4096, parallel=True)
@@ -98,5 +104,22 @@ def test_threaded_kernel_survives_fork():
         got = queue.get(timeout=120)  # before join: a large item blocks the child until read
     finally:
         child.join(30)
+    assert numba.threading_layer() == THREADING_LAYER
     assert child.exitcode == 0
-    assert got == obs.tobytes()
+    assert got == (obs.tobytes(), THREADING_LAYER)
+
+
+def test_tbb_layer_is_picked_where_installed():
+    """With the tbb wheel installed (softland[fast]), the threaded kernels run on TBB: its
+    library is loaded by path, since the loader does not search the wheel's folder."""
+    from importlib import metadata
+
+    from softland_env._jit import THREADING_LAYER
+
+    try:
+        metadata.version("tbb")
+    except metadata.PackageNotFoundError:
+        pytest.skip("the tbb wheel is not installed")
+    if "NUMBA_THREADING_LAYER" in os.environ:
+        pytest.skip("NUMBA_THREADING_LAYER overrides the pick")
+    assert THREADING_LAYER == "tbb"
