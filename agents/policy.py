@@ -24,6 +24,7 @@ import json
 import os
 import pickle
 import tempfile
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,9 @@ PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 SUPPORTED_ALGOS = ("ppo", "sac", "td3")
 #: Key of the zip's ``data`` record naming the action transform the model was trained under.
 TRANSFORM_KEY = "action_transform"
+#: SB3's warning, on loading a model saved with ``n_steps > 1``, that its n_steps is ignored (it is
+#: not: see agents.algorithms.loading_n_step_model).
+N_STEP_WARNING = r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`"
 
 __all__ = [
     "PRETRAINED_DIR",
@@ -378,12 +382,15 @@ def load(
     if action_transform is None:
         action_transform = _check_transform(data.get(TRANSFORM_KEY))
     try:
-        try:
-            model = algo_class(found).load(path, device=device)
-        except ImportError:
-            # a schedule pickled by reference to a package not installed here (e.g. rl-zoo3's
-            # SimpleLinearSchedule): training-only objects, replaced as rl-zoo3's enjoy does
-            model = algo_class(found).load(path, device=device, custom_objects=_TRAINING_ONLY)
+        with warnings.catch_warnings():  # SB3 2.9.2 warns wrongly that a loaded n_steps is
+            # ignored: the zip's replay_buffer_kwargs carry it (N_STEP_WARNING)
+            warnings.filterwarnings("ignore", message=N_STEP_WARNING, category=UserWarning)
+            try:
+                model = algo_class(found).load(path, device=device)
+            except ImportError:
+                # a schedule pickled by reference to a package not installed here (e.g. rl-zoo3's
+                # SimpleLinearSchedule): training-only objects, replaced as rl-zoo3's enjoy does
+                model = algo_class(found).load(path, device=device, custom_objects=_TRAINING_ONLY)
     except Exception as exc:  # torch/pickle errors of a damaged member
         raise ValueError(f"model file {str(path)!r} could not be loaded: {exc}") from None
     # SB3's load copies every key of the data record onto the model: the transform is ours

@@ -45,6 +45,13 @@ import torch
 import yaml
 
 import softland_env  # noqa: F401  (registers SoftLanding-v0)
+from agents.algorithms import (
+    SlowActorMixin,
+    WarmStartSAC,
+    check_n_step_returns,
+    loading_n_step_model,
+    training_class,
+)
 from agents.bc import ImitateArgs, imitate
 from agents.config import OFF_POLICY, load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
@@ -58,7 +65,7 @@ from agents.evaluation import (
     evaluation_record,
     record_rank,
 )
-from agents.policy import SUPPORTED_ALGOS, algo_class, record_action_transform, save_model
+from agents.policy import SUPPORTED_ALGOS, record_action_transform, save_model
 from agents.train_env import make_train_env, wrap_normalize
 from agents.wrappers import ACTION_TRANSFORMS
 from softland_env import ENV_ID, ENV_IDS, env_params
@@ -360,81 +367,35 @@ def warm_start(
 def constrain_to_start(
     model: Any, warm: Mapping[str, Any], start: str | Path | None = None
 ) -> None:
-    """The RL phase's training-time patches of a warm start: the behaviour penalty towards the
-    imitation start and the slower actor (SAC). ``start``: the imitation's saved model, whose
-    actor is the penalty's reference; None: ``model``'s actor as it is now (a fresh run, just
-    after the imitation). A resumed run passes its ``imitation/best_model.zip``: the patches are
-    not saved with checkpoints, and the reference must stay the imitation, not the checkpoint."""
-    if warm.get("behavior_penalty", 0.0) > 0:
+    """Set the RL phase's constraints of a warm start on ``model`` (an
+    :func:`agents.algorithms.training_class` model): the behaviour penalty towards the imitation
+    start (:meth:`~agents.algorithms.WarmStartSAC.hold_near_start`, SAC) and the slower actor
+    (:class:`~agents.algorithms.SlowActorMixin`, SAC/TD3). ``start``: the imitation's saved model,
+    whose actor is the penalty's reference; None: ``model``'s actor as it is now (a fresh run, just
+    after the imitation). A resumed run passes its ``imitation/best_model.zip``: the constraints
+    are not saved with checkpoints, and the reference must stay the imitation, not the
+    checkpoint."""
+    penalty = float(warm.get("behavior_penalty", 0.0))
+    scale = float(warm.get("actor_lr_scale", 1.0))
+    if penalty > 0:
+        if not isinstance(model, WarmStartSAC):
+            raise ValueError(
+                f"warm_start behavior_penalty needs SAC (agents.algorithms.WarmStartSAC), "
+                f"not {type(model).__name__}"
+            )
         reference = None
         if start is not None:
-            reference = type(model).load(str(start), device="cpu").policy.actor.state_dict()
-        regularize_towards_start(model, float(warm["behavior_penalty"]), reference)
-    if warm.get("actor_lr_scale", 1.0) != 1.0:
-        slow_actor(model, float(warm["actor_lr_scale"]))
-
-
-def slow_actor(model: Any, scale: float) -> None:
-    """SAC/TD3: the actor learns at ``scale`` times the critics' learning rate (SB3 gives all
-    optimizers one schedule, set at each ``train()`` call; this scales the actor's after it).
-    Why: a critic that lags behind the actor is what an actor exploits. Training-time only."""
-    actor_optimizer = model.policy.actor.optimizer
-    plain = model._update_learning_rate
-
-    def update_learning_rate(optimizers):
-        plain(optimizers)
-        for group in actor_optimizer.param_groups:
-            group["lr"] *= scale
-
-    model._update_learning_rate = update_learning_rate
-    excluded = model._excluded_save_params
-
-    def excluded_save_params():  # the patches are not model data: SB3's save leaves them out
-        return [*excluded(), "_update_learning_rate", "_excluded_save_params"]
-
-    model._excluded_save_params = excluded_save_params
-
-
-def regularize_towards_start(
-    model: Any, weight: float, reference: Mapping[str, Any] | None = None
-) -> None:
-    """SAC: add ``weight * |mu(s) - mu_start(s)|^2`` to the actor's loss, ``mu`` the actor's
-    deterministic action and ``mu_start`` that of its imitation start (a policy constraint in the
-    manner of TD3+BC, Fujimoto & Gu 2021). The critics' targets are left alone.
-
-    Why: the critics only ever see actions near the imitated ones; where they extrapolate, the
-    actor followed them, and every SAC probe without this collapsed within 50-150k steps of the
-    actor's release. A penalty on the sampled action (BRAC's value penalty) also entered the
-    targets and grew with the policy's own noise; this one does neither.
-
-    SB3's SAC forms the actor loss as ``ent_coef * log_prob - Q`` from
-    ``actor.action_log_prob(obs)`` called with gradients on (the targets call it under
-    ``no_grad``), so the penalty is added there, divided by the entropy coefficient. A
-    training-time patch of this model object only: nothing of it is saved, and the saved policy
-    is a plain SB3 SACPolicy. ``reference``: the start actor's state dict (default: the actor's
-    own, now)."""
-    actor = model.policy.actor
-    start = model.policy.make_actor()  # a fresh copy (deepcopy fails once a forward ran)
-    start.load_state_dict(actor.state_dict() if reference is None else reference)
-    start.requires_grad_(False)
-    plain = actor.action_log_prob
-
-    def action_log_prob(obs):
-        actions, log_prob = plain(obs)
-        if not torch.is_grad_enabled():  # the critics' targets: unchanged
-            return actions, log_prob
-        with torch.no_grad():
-            reference = start(obs, deterministic=True)
-            alpha = (
-                torch.exp(model.log_ent_coef.detach())
-                if getattr(model, "log_ent_coef", None) is not None
-                else model.ent_coef_tensor
+            with loading_n_step_model():
+                imitation = type(model).load(str(start), device="cpu")
+            reference = imitation.policy.actor.state_dict()
+        model.hold_near_start(penalty, reference)
+    if scale != 1.0:
+        if not isinstance(model, SlowActorMixin):
+            raise ValueError(
+                f"warm_start actor_lr_scale needs SAC or TD3 (agents.algorithms), "
+                f"not {type(model).__name__}"
             )
-        mean_action = actor(obs, deterministic=True)
-        penalty = weight * ((mean_action - reference) ** 2).sum(dim=-1)
-        return actions, log_prob + penalty / alpha
-
-    actor.action_log_prob = action_log_prob
+        model.actor_lr_scale = scale
 
 
 # -- 5. the run ------------------------------------------------------------------------------------
@@ -448,7 +409,7 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
     """
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
     algo, seed = args.algo, args.seed
-    cls = algo_class(algo)
+    cls = training_class(algo)  # SAC/TD3: subclasses that take a warm start's constraints
     output_dir = args.run_dir
     output_dir.mkdir(parents=True, exist_ok=True)
     hp = load_hyperparams(algo, args.config, args.env)
@@ -484,11 +445,13 @@ def train(args: TrainArgs, extra_callbacks: Sequence[Any] = ()) -> Path:
             from stable_baselines3.common.vec_env import VecNormalize
 
             env = VecNormalize.load(str(vecnorm), env)
-        model = cls.load(path, env=env, tensorboard_log=str(output_dir / "tb"), seed=seed)
+        with loading_n_step_model():
+            model = cls.load(path, env=env, tensorboard_log=str(output_dir / "tb"), seed=seed)
         model.__dict__.pop("action_transform", None)  # SB3 copies the zip's record onto the model
         buffer = checkpoint_dir / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
         if algo in OFF_POLICY and buffer.is_file():
             model.load_replay_buffer(buffer)
+        check_n_step_returns(model)  # what the model was built with, and its buffer, agree
         print(f"resuming from {path} at {model.num_timesteps} steps", file=sys.stderr)
     else:
         env = wrap_normalize(env, settings["normalize"], settings["normalize_kwargs"], gamma)

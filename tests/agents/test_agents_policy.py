@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import agents
 from agents.policy import (
@@ -25,6 +26,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: Observations and the actions of every shipped agent on them, computed by the code at git HEAD
 #: 192f7cb (before the training/inference split) with tests/agents/make_shipped_actions.py.
 REFERENCE = Path(__file__).with_name("shipped_actions_head.npz")
+#: Equal as float32 inference outputs are: what rounding on another CPU moves, not a change.
+SAME_FLOAT32 = {"rtol": 1e-5, "atol": 1e-5}
 
 
 def test_load_does_not_import_the_training_code() -> None:
@@ -56,8 +59,30 @@ def test_shipped_agents_give_the_actions_of_before_the_split() -> None:
     assert names == ["ppo-imitation", "ppo-scratch", "sac-imitation", "sac-scratch"]
     assert set(names) <= set(agents.available())
     for name in names:
-        actions, _ = agents.load(name).predict(obs, deterministic=True)
-        np.testing.assert_array_equal(actions, ref[name], err_msg=name)
+        policy = agents.load(name)
+        actions, _ = policy.predict(obs, deterministic=True)
+        # float32 inference: another CPU (its BLAS kernels) rounds differently, by up to ~6e-7
+        np.testing.assert_allclose(actions, ref[name], **SAME_FLOAT32, err_msg=name)
+        # and a real change fails: the mean action's output bias moved by 1e-4
+        net = policy.model.policy
+        layer = net.action_net if hasattr(net, "action_net") else net.actor.mu
+        with torch.no_grad():
+            layer.bias.add_(1e-4)
+        moved, _ = policy.predict(obs, deterministic=True)
+        assert not np.allclose(moved, ref[name], **SAME_FLOAT32), name
+
+
+def test_loading_a_shipped_n_step_sac_does_not_warn() -> None:
+    """SB3 warns on loading a model saved with n_steps > 1 that its n_steps is ignored; it is not
+    (agents.algorithms.loading_n_step_model): agents.load leaves that warning out."""
+    import warnings
+
+    assert agents.model_card("sac")["hyperparameters"][ENV_ID]["n_steps"] > 1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        policy = agents.load("sac")
+    assert not [w for w in caught if "n_steps" in str(w.message)]
+    assert policy.model.replay_buffer.n_steps == policy.model.n_steps > 1
 
 
 def test_shipped_cards_zips_and_loader_agree_on_the_transform() -> None:

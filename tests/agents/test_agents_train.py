@@ -225,3 +225,61 @@ def test_resume_skips_a_truncated_checkpoint(tmp_path: Path) -> None:
     bad.unlink()
     good.unlink()
     assert T.last_checkpoint(tmp_path) is None
+
+
+@pytest.mark.slow
+def test_a_resumed_sac_learns_from_n_step_returns(tmp_path: Path) -> None:
+    """A SAC run with n_steps > 1 resumes with an n-step replay buffer of its own n and gamma
+    (SB3 saves replay_buffer_class and replay_buffer_kwargs, and the checkpoint's pickled buffer
+    keeps both), without SB3's warning that n_steps is ignored."""
+    import warnings
+
+    import torch
+    from stable_baselines3.common.buffers import NStepReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    config = {**TINY_SAC, "learning_starts": 64, "n_steps": 4, "gamma": 0.98}
+    common = dict(algo="sac", config=config, seed=3, output_dir=tmp_path / "sac")
+    common.update(eval_freq=0, progress=False)
+    T.train(T.TrainArgs(total_timesteps=256, checkpoint_freq=128, **common))
+
+    class Buffer(BaseCallback):
+        def _on_training_start(self) -> None:
+            buffer = self.model.replay_buffer
+            self.seen = (type(buffer), buffer.n_steps, buffer.gamma, buffer.pos)
+            self.discounts = buffer.sample(256).discounts
+
+        def _on_step(self) -> bool:
+            return True
+
+    seen = Buffer()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        T.train(T.TrainArgs(total_timesteps=384, resume=True, checkpoint_freq=0, **common), [seen])
+    assert not [w for w in caught if "n_steps" in str(w.message)], [str(w.message) for w in caught]
+    kind, n, gamma, pos = seen.seen
+    assert kind is NStepReplayBuffer and (n, gamma) == (4, 0.98)
+    # the checkpoint's transitions, not an empty buffer (SB3's callback saves it at step 256
+    # before that step's transition is stored)
+    assert pos == 256 // config["n_envs"] - 1
+    # the sampled targets discount by gamma ** (steps to the episode's end, at most n)
+    allowed = torch.tensor([0.98**k for k in range(1, 5)])
+    assert ((seen.discounts - allowed[None, :]).abs().min(dim=1).values < 1e-6).all()
+    assert float(seen.discounts.min()) < 0.98  # n-step returns, not one-step ones
+    run = json.loads((tmp_path / "sac" / "run.json").read_text())
+    assert run["resumed"] and run["num_timesteps"] >= 384
+
+
+def test_a_model_whose_buffer_lost_its_n_step_returns_is_refused(tmp_path: Path) -> None:
+    from stable_baselines3 import SAC
+
+    from agents.algorithms import check_n_step_returns
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    env = SoftLandingVecEnv(1, seed=0)
+    SAC("MlpPolicy", env, buffer_size=100, seed=0).save_replay_buffer(tmp_path / "one_step.pkl")
+    model = SAC("MlpPolicy", env, buffer_size=100, n_steps=3, gamma=0.9, seed=0)
+    check_n_step_returns(model)
+    model.load_replay_buffer(tmp_path / "one_step.pkl")
+    with pytest.raises(RuntimeError, match="would not learn from n-step returns"):
+        check_n_step_returns(model)

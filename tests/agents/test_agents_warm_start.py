@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +12,11 @@ import torch
 
 import agents
 from agents import wrappers as W
+from agents.algorithms import WarmStartSAC, WarmStartTD3
 from agents.callbacks import FreezeActor, actor_parameters
 from agents.make_card import median_seed
 from agents.policy import frame_stack_of, stack_frames
-from agents.train import TrainArgs, regularize_towards_start, time_to_solve, train
+from agents.train import TrainArgs, constrain_to_start, time_to_solve, train
 from softland_env import HARD_ENV_ID
 from softland_env.harness import evaluate, make_scenarios
 
@@ -110,36 +112,78 @@ def test_freeze_actor_trains_the_critic_only() -> None:
         FreezeActor(-1)
 
 
-def test_behavior_penalty_is_added_to_the_actor_loss_only() -> None:
-    """SAC's actor.action_log_prob gains weight * |mu - mu_start|^2 / ent_coef where gradients
-    flow (the actor loss), nothing under no_grad (the critics' targets)."""
-    from stable_baselines3 import SAC
-
+def _sac(cls: type, seed: int = 0, **kwargs):
     from softland_env.sb3_vec import SoftLandingVecEnv
 
-    model = SAC("MlpPolicy", SoftLandingVecEnv(1, seed=0), ent_coef=0.01, seed=0)
+    settings = dict(
+        ent_coef=0.01,
+        learning_rate=1e-3,
+        buffer_size=2000,
+        learning_starts=64,
+        batch_size=32,
+        train_freq=8,
+        gradient_steps=4,
+        policy_kwargs={"net_arch": [16, 16]},
+    )
+    return cls("MlpPolicy", SoftLandingVecEnv(2, seed=seed), seed=seed, **{**settings, **kwargs})
+
+
+def test_behavior_penalty_is_weight_times_distance_over_ent_coef() -> None:
+    """The actor loss reads log_prob + weight * |mu - mu_start|^2 / ent_coef."""
+    model = _sac(WarmStartSAC)
     obs = torch.as_tensor(_obs(64, np.random.default_rng(3)))
-    regularize_towards_start(model, 2.0)
-    torch.manual_seed(5)
-    with torch.no_grad():  # at the start the mean is the reference: no penalty
+    model.hold_near_start(2.0)
+    with torch.no_grad():  # the start is the actor as it was: shift the actor away from it
+        reference = model.actor(obs, deterministic=True)
         for p in model.actor.mu.parameters():
             p.add_(0.05)
-    torch.manual_seed(5)
-    with torch.no_grad():
-        plain_actions, plain_logp = model.actor.action_log_prob(obs)
         mu = model.actor(obs, deterministic=True)
-    torch.manual_seed(5)
-    actions, logp = model.actor.action_log_prob(obs)
-    torch.testing.assert_close(actions, plain_actions)
-    assert logp.requires_grad
-    # reference: the start's mean action (mu before the shift)
-    for p in model.actor.mu.parameters():
-        p.data.sub_(0.05)
+    logp = torch.zeros(64)
+    penalized = model.penalized_log_prob(obs, logp)
+    assert penalized.requires_grad  # the penalty's gradient reaches the actor
+    expected = 2.0 * ((mu - reference) ** 2).sum(-1) / 0.01
+    torch.testing.assert_close(penalized.detach(), expected)
+    assert float(expected.min()) > 0
+
+
+def test_penalized_sac_trains_as_sb3_sac_where_the_penalty_is_zero() -> None:
+    """WarmStartSAC.train (SB3's SAC.train with the penalty): with the start equal to the actor,
+    the first update (penalty and its gradient zero) is SB3's bit for bit; after it the penalty
+    holds the actor nearer its start than plain SAC; weight 0 is SB3's SAC throughout."""
+    from stable_baselines3 import SAC
+
+    def trained(cls: type, weight: float, steps: int, gradient_steps: int = 4):
+        model = _sac(cls, ent_coef="auto", gradient_steps=gradient_steps)
+        start = {k: v.clone() for k, v in model.policy.actor.state_dict().items()}
+        if weight:
+            model.hold_near_start(weight)
+        model.set_random_seed(0)  # the start's copy drew from the generators
+        model.learn(steps)
+        return model, start
+
+    def same(a, b) -> bool:
+        sa, sb = a.policy.state_dict(), b.policy.state_dict()
+        return all(torch.equal(sa[k], sb[k]) for k in sa) and torch.equal(
+            a.log_ent_coef, b.log_ent_coef
+        )
+
+    # learning_starts, then one train() call of one gradient step
+    plain, _ = trained(SAC, 0.0, 64 + 2, gradient_steps=1)
+    ours, _ = trained(WarmStartSAC, 50.0, 64 + 2, gradient_steps=1)
+    assert plain._n_updates == ours._n_updates == 1 and same(plain, ours)
+    assert same(trained(SAC, 0.0, 200)[0], trained(WarmStartSAC, 0.0, 200)[0])
+    plain, start = trained(SAC, 0.0, 400)
+    held, start_held = trained(WarmStartSAC, 50.0, 400)
+    assert held._n_updates > 50
+    assert all(torch.equal(start[k], start_held[k]) for k in start)
+    obs = torch.as_tensor(_obs(256, np.random.default_rng(5)))
     with torch.no_grad():
-        reference = model.actor(obs, deterministic=True)
-    expected = plain_logp + 2.0 * ((mu - reference) ** 2).sum(-1) / 0.01
-    torch.testing.assert_close(logp.detach(), expected)
-    assert float((logp.detach() - plain_logp).min()) > 0
+        start_actor = held.policy.make_actor()
+        start_actor.load_state_dict(start)
+        mu0 = start_actor(obs, deterministic=True)
+        drift_plain = float(((plain.actor(obs, deterministic=True) - mu0) ** 2).mean())
+        drift_held = float(((held.actor(obs, deterministic=True) - mu0) ** 2).mean())
+    assert drift_held < 0.5 * drift_plain, (drift_held, drift_plain)
 
 
 def test_time_to_solve_reads_both_phases(tmp_path: Path) -> None:
@@ -232,21 +276,42 @@ def test_warm_started_frame_stacked_run_on_hard(tmp_path: Path) -> None:
     assert res.summary["landed"] == 5
 
 
-def test_slow_actor_scales_only_the_actor_and_saves(tmp_path: Path) -> None:
+def test_slow_actor_scales_only_the_actor_and_saves_plain_zips(tmp_path: Path) -> None:
+    """actor_lr_scale scales the actor's learning rate only (SAC and TD3); the zip is a plain SB3
+    zip: none of the training-time settings in it, SB3's own policy class, SAC.load reads it."""
     from stable_baselines3 import SAC
     from stable_baselines3.common.logger import configure
 
-    from agents.train import slow_actor
-    from softland_env.sb3_vec import SoftLandingVecEnv
-
-    model = SAC("MlpPolicy", SoftLandingVecEnv(1, seed=0), learning_rate=1e-3, seed=0)
+    model = _sac(WarmStartSAC)
     model.set_logger(configure(None, []))
-    slow_actor(model, 0.1)
+    model.actor_lr_scale = 0.1
+    model.hold_near_start(3.0)
     model._update_learning_rate([model.actor.optimizer, model.critic.optimizer])
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
-    model.save(tmp_path / "m.zip")  # the patch is not pickled with the model
-    assert SAC.load(tmp_path / "m.zip").learning_rate == 1e-3
+    model.save(tmp_path / "m.zip")
+    _sac(SAC).save(tmp_path / "plain.zip")
+    with zipfile.ZipFile(tmp_path / "m.zip") as z, zipfile.ZipFile(tmp_path / "plain.zip") as p:
+        assert sorted(z.namelist()) == sorted(p.namelist())
+        data, plain = json.loads(z.read("data")), json.loads(p.read("data"))
+    assert set(data) == set(plain)
+    assert not {"actor_lr_scale", "behavior_penalty", "start_actor"} & set(data)
+    assert data["policy_class"]["__module__"] == "stable_baselines3.sac.policies"
+    loaded = SAC.load(tmp_path / "m.zip")
+    assert type(loaded) is SAC and loaded.learning_rate == 1e-3
+    assert agents.load(tmp_path / "m.zip").model.__class__ is SAC
+    # a resumed run loads its checkpoint with the subclass: the defaults until set again
+    again = WarmStartSAC.load(tmp_path / "m.zip")
+    assert again.actor_lr_scale == 1.0 and again.start_actor is None
+
+    from softland_env.sb3_vec import SoftLandingVecEnv
+
+    td3 = WarmStartTD3("MlpPolicy", SoftLandingVecEnv(1, seed=0), learning_rate=1e-3, seed=0)
+    td3.set_logger(configure(None, []))
+    td3.actor_lr_scale = 0.5
+    td3._update_learning_rate([td3.actor.optimizer, td3.critic.optimizer])
+    assert td3.actor.optimizer.param_groups[0]["lr"] == pytest.approx(5e-4)
+    assert td3.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
 
 
 def test_a_resumed_run_is_held_near_its_imitation_not_its_checkpoint(tmp_path: Path) -> None:
@@ -255,27 +320,25 @@ def test_a_resumed_run_is_held_near_its_imitation_not_its_checkpoint(tmp_path: P
     from stable_baselines3 import SAC
     from stable_baselines3.common.logger import configure
 
-    from agents.train import constrain_to_start
-    from softland_env.sb3_vec import SoftLandingVecEnv
-
-    env = SoftLandingVecEnv(1, seed=0)
-    imitation = SAC("MlpPolicy", env, ent_coef=0.01, seed=1)
+    imitation = _sac(SAC, seed=1)
     imitation.save(tmp_path / "imitation.zip")
-    resumed = SAC("MlpPolicy", env, ent_coef=0.01, learning_rate=1e-3, seed=2)
+    resumed = _sac(WarmStartSAC, seed=2)
     resumed.set_logger(configure(None, []))
     obs = torch.as_tensor(_obs(32, np.random.default_rng(4)))
     with torch.no_grad():
         reference = imitation.actor(obs, deterministic=True)
         mu = resumed.actor(obs, deterministic=True)
-        torch.manual_seed(7)
-        _, plain_logp = resumed.actor.action_log_prob(obs)
     assert float((mu - reference).abs().max()) > 1e-3  # two different actors
     constrain_to_start(
         resumed, {"behavior_penalty": 3.0, "actor_lr_scale": 0.5}, tmp_path / "imitation.zip"
     )
-    torch.manual_seed(7)
-    _, logp = resumed.actor.action_log_prob(obs)
-    expected = plain_logp + 3.0 * ((mu - reference) ** 2).sum(-1) / 0.01
-    torch.testing.assert_close(logp.detach(), expected)
+    penalized = resumed.penalized_log_prob(obs, torch.zeros(32))
+    expected = 3.0 * ((mu - reference) ** 2).sum(-1) / 0.01
+    torch.testing.assert_close(penalized.detach(), expected)
     resumed._update_learning_rate([resumed.actor.optimizer, resumed.critic.optimizer])
     assert resumed.actor.optimizer.param_groups[0]["lr"] == pytest.approx(5e-4)
+    # the constraints need the subclasses: a plain SB3 model is refused, not left unconstrained
+    with pytest.raises(ValueError, match="behavior_penalty needs SAC"):
+        constrain_to_start(imitation, {"behavior_penalty": 3.0})
+    with pytest.raises(ValueError, match="actor_lr_scale needs SAC or TD3"):
+        constrain_to_start(imitation, {"actor_lr_scale": 0.5})
