@@ -84,6 +84,14 @@ class LetovLQR:
             self.ignition_time = prog.ignition_time
         self.ff_h, self.ff_v = freefall_phase_curve(stage)
         self.v_on = float(np.interp(self.trigger_altitude, self.ff_h, self.ff_v))
+        # h*, V* at tau = k dt for k = 0, 1, ... cycles since ignition, the values np.interp
+        # gives there (``right=0.0`` from the last entry on): what :meth:`flow` reads for the
+        # policy's integer cycle counts, without an interpolation per row and cycle.
+        cycles = np.arange(int(np.ceil(self.tau[-1] / stage.dt)) + 2, dtype=np.float64)
+        self._cycle_tau = cycles * stage.dt
+        self._cycle_h_ref = np.interp(self._cycle_tau, self.tau, self.h_ref, right=0.0)
+        self._cycle_v_ref = np.interp(self._cycle_tau, self.tau, self.v_ref, right=0.0)
+        assert self._cycle_tau[-1] > self.tau[-1]  # the last entry holds for every later cycle
 
     def trigger(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Ignition altitude [m] for the coming cycle, from the current measurement."""
@@ -96,10 +104,19 @@ class LetovLQR:
         shift = 1.1 * v * excess * s.initial_mass / ((self.flow_ref + 20.0) * s.exhaust_velocity)
         return base + shift
 
-    def flow(self, h, v, fuel_used, tau) -> np.ndarray:
-        """Commanded flow [kg/s] at ``tau`` [s] on the design trajectory's time axis."""
-        h_ref = np.interp(tau, self.tau, self.h_ref, right=0.0)
-        v_ref = np.interp(tau, self.tau, self.v_ref, right=0.0)
+    def flow(self, h, v, fuel_used, tau, cycles=None) -> np.ndarray:
+        """Commanded flow [kg/s] at ``tau`` [s] on the design trajectory's time axis.
+
+        ``cycles``: where ``tau`` is ``cycles * dt`` for whole cycle counts >= 0 (the policy's
+        own clock), those counts: h*, V* are then read from their table (the same numbers)."""
+        if cycles is not None:
+            last = self._cycle_tau.shape[0] - 1
+            k = np.minimum(cycles, last).astype(np.intp)
+            h_ref = self._cycle_h_ref[k]
+            v_ref = self._cycle_v_ref[k]
+        else:
+            h_ref = np.interp(tau, self.tau, self.h_ref, right=0.0)
+            v_ref = np.interp(tau, self.tau, self.v_ref, right=0.0)
         mass = self.stage.initial_mass - fuel_used
         du = lqr_correction(h, v, mass, h - h_ref, v - v_ref, self.stage)
         return np.clip(self.flow_ref + du, self.stage.min_flow, self.stage.max_flow)
@@ -146,8 +163,13 @@ class LQRPolicy(BaselinePolicy):
         flow = np.full(lit_before.shape, float(self.law.flow_ref))
         burning = np.flatnonzero(lit_before)
         if burning.size:
+            cycles = None
+            if self.law.alignment == "ignition":
+                counts = memory[burning, 1]
+                if np.all(counts >= 0.0) and np.array_equal(counts, np.floor(counts)):
+                    cycles = counts  # tau = counts * dt, read from the law's table
             flow[burning] = self.law.flow(
-                m.altitude[burning], m.speed[burning], m.fuel_used[burning], tau[burning]
+                m.altitude[burning], m.speed[burning], m.fuel_used[burning], tau[burning], cycles
             )
         memory[:, 0] += 1.0
         memory[lit, 1] += 1.0

@@ -79,3 +79,18 @@ def test_case1_reproduces_the_study():
     m = moments(r["landing_speed"])
     assert abs(m["mean"] - 17.4698) < 1.0
     assert abs(m["std"] - 9.608866) < 1.0
+
+
+def test_lqr_reference_table_gives_the_interpolated_values():
+    """LetovLQR.flow reads h*, V* from a table per whole cycle since ignition: the very numbers
+    np.interp gives at tau = k dt, past the end of the design trajectory too."""
+    law = LQRPolicy().law
+    k = np.arange(0, len(law.tau) + 40, dtype=np.float64)
+    rng = np.random.default_rng(3)
+    h = rng.uniform(0.0, 500.0, k.shape)
+    v = rng.uniform(0.0, 200.0, k.shape)
+    fuel = rng.uniform(0.0, 1500.0, k.shape)
+    tau = k * law.stage.dt
+    table = law.flow(h, v, fuel, tau, cycles=k)
+    interp = law.flow(h, v, fuel, tau)
+    assert table.tobytes() == interp.tobytes()
