@@ -30,6 +30,16 @@ SoftLanding-v0:
 """
 
 
+#: ``python -m agents.train``, with Python's Ctrl-C handler set explicitly. Python installs it at
+#: start only where SIGINT is at its default; a test run whose parent ignores SIGINT (nohup, a
+#: background job) hands SIG_IGN down, and the Ctrl-C below would then do nothing.
+TRAIN_WITH_CTRL_C = (
+    "import runpy, signal; "
+    "signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('agents.train', run_name='__main__', alter_sys=True)"
+)
+
+
 def _complete_zip(path: Path) -> bool:
     try:
         with zipfile.ZipFile(path) as z:
@@ -47,8 +57,8 @@ def test_interrupted_training_resumes_to_the_same_total(tmp_path):
     run = tmp_path / "run"
     cmd = [
         sys.executable,
-        "-m",
-        "agents.train",
+        "-c",
+        TRAIN_WITH_CTRL_C,
         "--algo",
         "ppo",
         "--config",
