@@ -33,8 +33,7 @@ import yaml
 from agents.config import load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
 from agents.evaluation import ScenarioSets, eval_policy, evaluation_record
-from agents.policy import SUPPORTED_ALGOS as ALGOS
-from agents.policy import algo_class, save_model, stack_frames
+from agents.policy import SUPPORTED_ALGOS, algo_class, save_model, stack_frames
 from agents.train_env import make_train_env
 from agents.wrappers import policy_action
 from baselines import CLASSICAL
@@ -62,7 +61,7 @@ PRE_SQUASH_LIMIT = 0.995
 class ImitateArgs:
     """Everything an imitation run takes; each field is also a ``python -m agents.bc`` option."""
 
-    algo: str = arg("ppo", "algorithm whose network is fitted", choices=ALGOS)
+    algo: str = arg("ppo", "algorithm whose network is fitted", choices=SUPPORTED_ALGOS)
     env: str = arg(
         ENV_ID, "env id (its teacher: guidance on v0, filtered-guidance on Hard)", choices=ENV_IDS
     )
@@ -100,8 +99,8 @@ class ImitateArgs:
 
     def __post_init__(self) -> None:
         self.algo = str(self.algo).lower()
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
+        if self.algo not in SUPPORTED_ALGOS:
+            raise ValueError(f"algo must be one of {list(SUPPORTED_ALGOS)}, got {self.algo!r}")
         for name, low in (
             ("episodes", 1),
             ("dagger_rounds", 0),

@@ -56,7 +56,7 @@ from agents.bc import ImitateArgs, imitate
 from agents.config import OFF_POLICY, load_hyperparams, split_hyperparams
 from agents.dataclass_cli import arg, parse
 from agents.evaluation import (
-    EVAL_CARRIED_SETTINGS,
+    EVAL_CARRIED_SETTINGS,  # noqa: F401  (softland.sweeps reads it here)
     EVAL_EPISODES,
     EVAL_KEYS,
     EVAL_SCALES,
@@ -71,35 +71,7 @@ from agents.wrappers import ACTION_TRANSFORMS
 from softland_env import ENV_ID, ENV_IDS, env_params
 from softland_env.scoring import rank_key
 
-ALGOS = SUPPORTED_ALGOS
 CHECKPOINT_PREFIX = "rl_model"
-#: Also the names of agents.evaluation, agents.train_env and agents.policy that a training run
-#: uses: softland.sweeps and the tests import them from here.
-__all__ = [
-    "ALGOS",
-    "CHECKPOINT_PREFIX",
-    "EVAL_CARRIED_SETTINGS",
-    "EVAL_EPISODES",
-    "EVAL_KEYS",
-    "EVAL_SCALES",
-    "ScenarioSets",
-    "TrainArgs",
-    "checkpoint_callback",
-    "constrain_to_start",
-    "eval_policy",
-    "evaluation_record",
-    "harness_eval_callback",
-    "last_checkpoint",
-    "main",
-    "make_train_env",
-    "parse_args",
-    "record_rank",
-    "save_model",
-    "time_to_solve",
-    "train",
-    "warm_start",
-    "wrap_normalize",
-]
 
 
 # -- 1. arguments: one dataclass, also the command line --------------------------------------------
@@ -109,7 +81,7 @@ __all__ = [
 class TrainArgs:
     """Everything a training run takes; each field is also a ``softland train`` option."""
 
-    algo: str = arg("ppo", "algorithm", choices=ALGOS)
+    algo: str = arg("ppo", "algorithm", choices=SUPPORTED_ALGOS)
     env: str = arg(
         ENV_ID, "env id to train on (its entry of the hyperparameter file)", choices=ENV_IDS
     )
@@ -135,8 +107,8 @@ class TrainArgs:
 
     def __post_init__(self) -> None:
         self.algo = str(self.algo).lower()
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
+        if self.algo not in SUPPORTED_ALGOS:
+            raise ValueError(f"algo must be one of {list(SUPPORTED_ALGOS)}, got {self.algo!r}")
         env_params(self.env)  # an unknown id raises, listing the known ones
         for name, low in (
             ("total_timesteps", 1),

@@ -11,6 +11,7 @@ import yaml
 from agents import config as C
 from agents import train as T
 from agents.dataclass_cli import flag
+from agents.evaluation import EVAL_CARRIED_SETTINGS
 from softland_env import ENV_ID
 from softland_env.params import EnvParams
 
@@ -81,8 +82,8 @@ def test_env_kwargs_are_checked_against_env_params() -> None:
 
 
 def test_validation_carries_over_only_named_env_settings() -> None:
-    assert set(T.EVAL_CARRIED_SETTINGS) <= set(EnvParams.field_names())
-    assert not {"dispersion", "dispersion_scale"} & set(T.EVAL_CARRIED_SETTINGS)
+    assert set(EVAL_CARRIED_SETTINGS) <= set(EnvParams.field_names())
+    assert not {"dispersion", "dispersion_scale"} & set(EVAL_CARRIED_SETTINGS)
 
 
 def test_unsupported_and_malformed_entries() -> None:

@@ -14,6 +14,7 @@ import yaml
 import agents
 from agents import bc as B
 from agents import train as T
+from agents.evaluation import record_rank
 from agents.policy import saved_action_transform
 from softland_env import ENV_ID, scoring
 
@@ -57,7 +58,7 @@ def _assert_best_is_first_minimum_of_rank_key(out: Path) -> None:
     """best.json is the first selectable evaluation with the lowest rank over its scales."""
     evals = [e for e in _read_jsonl(out / "evaluations.jsonl") if e.get("selectable", True)]
     best = json.loads((out / "best.json").read_text())
-    first_min = min(evals, key=T.record_rank)  # min() keeps the first of equal keys
+    first_min = min(evals, key=record_rank)  # min() keeps the first of equal keys
     for key in ("timesteps", "round"):
         assert best.get(key) == first_min.get(key)
     assert set(best["by_scale"]) == {"1", "3"}  # x1 and x3 (agents.train.EVAL_SCALES)
