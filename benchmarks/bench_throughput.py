@@ -43,11 +43,12 @@ ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"
 ACTION_POOL = 64  # pre-sampled actions (or action batches), cycled
 
-# Targets of issue 6.
+# Targets of issue 6 (the CartPole ratio and the harness time raised since: >= 1.0x, <= 5 s).
 TARGET_SINGLE_VS_CARTPOLE = 0.7
 TARGET_VECTOR_4096_STEPS_S = 10e6
-TARGET_VECTOR_VS_CARTPOLE = 0.7
+TARGET_VECTOR_VS_CARTPOLE = 1.0
 TARGET_HARD_VS_V0 = 0.5
+TARGET_HARNESS_LQR_100K_S = 5.0
 
 
 @dataclass
@@ -189,8 +190,8 @@ def harness_benchmarks(quick: bool = False) -> list[Row]:
 
     To report (section "harness", unit "s"):
 
-    - wall time of 1000 scenarios flown by the LQR baseline;
-    - wall time of 100 000 scenarios flown by the LQR baseline;
+    - wall time of 1000 scenarios flown by the LQR baseline (best of 2, 1 with ``quick``);
+    - wall time of 100 000 scenarios flown by the LQR baseline (the same; target <= 5 s);
     - wall time of 1000 scenarios flown by a pretrained agent.
 
     Skipped, with a message, while :mod:`softland_env.harness` cannot be imported.
@@ -209,17 +210,12 @@ def harness_benchmarks(quick: bool = False) -> list[Row]:
     evaluate(LQRPolicy(), make_scenarios(10))  # compile the kernels outside the timings
     for n in (1000, 100_000):
         scenarios = make_scenarios(n)
-        t0 = time.perf_counter()
-        evaluate(LQRPolicy(), scenarios)
-        seconds = time.perf_counter() - t0
-        print(
-            f"  LQR, {n} scenarios: {seconds:.2f} s"
-            + (
-                f"  (target 100 000 in < 8 s: {'MET' if seconds < 8 else 'MISSED'})"
-                if n == 100_000
-                else ""
-            )
-        )
+        seconds = float("inf")
+        for _ in range(1 if quick else 2):  # best of 2: the least disturbed by other work
+            t0 = time.perf_counter()
+            evaluate(LQRPolicy(), scenarios)
+            seconds = min(seconds, time.perf_counter() - t0)
+        print(f"  LQR, {n} scenarios: {seconds:.2f} s")
         rows.append(Row("harness", f"LQR, {n} scenarios", seconds, "s"))
     try:
         import agents
@@ -277,6 +273,10 @@ def main(argv: list[str] | None = None) -> int:
         f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
         f"numba {'on' if softland_env.physics.HAVE_NUMBA else 'OFF'}"
     )
+    if softland_env.physics.HAVE_NUMBA:
+        from softland_env._jit import THREADING_LAYER
+
+        machine += f" (threading layer {THREADING_LAYER})"
     if hasattr(os, "getloadavg"):
         machine += ", load average at start {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
     print(f"machine: {machine}{'  (quick)' if quick else ''}")
@@ -442,7 +442,19 @@ def main(argv: list[str] | None = None) -> int:
     print("\n4. harness")
     for row in harness_benchmarks(quick):
         report(row)
+        if row.name == "LQR, 100000 scenarios":
+            ok = row.value <= TARGET_HARNESS_LQR_100K_S
+            text = (
+                f"  TARGET harness, 100 000 LQR scenarios: {row.value:.3g} s vs <= "
+                f"{TARGET_HARNESS_LQR_100K_S:.3g} s: {'MET' if ok else 'MISSED'}"
+            )
+            lines.append(text.strip())
+            print(text, flush=True)
 
+    if hasattr(os, "getloadavg"):
+        end_load = "load average at the end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+        lines.append(end_load)
+        print(f"\n{end_load}")
     if args.output is not None:
         from _results import update_sections
 
