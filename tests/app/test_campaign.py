@@ -329,10 +329,15 @@ def test_interrupted_campaign_resumes_identically(ray_cluster, reference, tmp_pa
 @pytest.mark.ray
 def test_ctrl_c_then_resume(ray_cluster, reference, tmp_path):
     out = tmp_path / "campaign"
+    # The child sets Python's SIGINT handler itself: a test run whose parent ignores SIGINT (nohup,
+    # a background job) hands SIG_IGN down, and the Ctrl-C below would then do nothing.
     cmd = [
         sys.executable,
-        "-m",
-        "softland.cli",
+        "-c",
+        "import runpy, signal, sys; "
+        "signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "sys.argv[0] = 'softland'; "
+        "runpy.run_module('softland.cli', run_name='__main__', alter_sys=True)",
         "evaluate",
         "--policy",
         "guidance",
