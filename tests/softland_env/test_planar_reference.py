@@ -1,0 +1,100 @@
+"""The planar family's convex fuel reference (softland_env/planar/reference.py)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cvxpy")
+pytest.importorskip("clarabel")
+
+from softland_env.bound import fuel_bound
+from softland_env.harness import make_scenarios
+from softland_env.params import EnvParams
+from softland_env.planar import reference as ref
+from softland_env.planar.params import PlanarParams
+from softland_env.planar.scenario import SCENARIO_KEYS
+
+X0 = SCENARIO_KEYS.index("x0")
+
+
+def _planar(vertical: np.ndarray) -> np.ndarray:
+    out = np.zeros((vertical.shape[0], len(SCENARIO_KEYS)))
+    out[:, : vertical.shape[1]] = vertical
+    return out
+
+
+def test_module_imports_without_cvxpy():
+    code = (
+        "import sys; import softland_env.planar.reference; "
+        "assert 'cvxpy' not in sys.modules, 'cvxpy imported at module level'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_vertical_case_agrees_with_the_fuel_bound():
+    # planar keys 0, no wind: the 1-D bound (free fall, then full flow) to the discretisation
+    # error (docs/convex-reference-draft.md: within 0.1 % over 50 scenarios)
+    vertical = make_scenarios(6, "validation")
+    bound, trigger = fuel_bound(EnvParams(), vertical)
+    out = ref.fuel_reference(PlanarParams(), _planar(vertical))
+    assert out["reachable"].all()
+    np.testing.assert_allclose(out["min_miss"], 0.0, atol=1e-3)
+    np.testing.assert_allclose(out["fuel_reference"], bound, rtol=2e-3)
+    np.testing.assert_allclose(out["ignition_altitude"], trigger, atol=2.0)
+
+
+@pytest.mark.parametrize("x0", [0.0, 60.0])
+def test_thrust_floor_holds_at_the_nodes(x0):
+    # lossless convexification: |u| = sigma within the 60-100 % band at every node but at most
+    # n_x = 5 (the state's dimension; discrete-time caveat, arXiv 2410.09748)
+    scenario = np.zeros(len(SCENARIO_KEYS))
+    scenario[X0] = x0
+    res = ref.solve_scenario(PlanarParams(), scenario)
+    assert res["ok"]
+    prm = PlanarParams()
+    floor = prm.min_flow / prm.max_flow
+    throttle = res["throttle"]
+    assert np.sum(throttle < floor * (1 - 1e-3)) <= 5
+    assert throttle.min() > floor - 0.05
+    assert throttle.max() < 1 + 1e-3
+    # the drag iteration converged
+    history = np.asarray(res["drag_history"])
+    assert abs(history[-1] - history[-2]) < 0.5
+
+
+def test_reachability():
+    scenarios = np.zeros((2, len(SCENARIO_KEYS)))
+    scenarios[1, X0] = 300.0
+    out = ref.fuel_reference(PlanarParams(), scenarios)
+    assert out["reachable"].tolist() == [True, False]
+    assert np.isfinite(out["fuel_reference"][0]) and np.isnan(out["fuel_reference"][1])
+    assert out["min_miss"][0] < 1e-3
+    assert out["min_miss"][1] > PlanarParams().pad_radius
+
+
+def test_cache_returns_the_same_arrays_and_is_keyed(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOFTLAND_CACHE_DIR", str(tmp_path))
+    scenarios = np.zeros((1, len(SCENARIO_KEYS)))
+    scenarios[0, X0] = 5.0
+    params = PlanarParams()
+    first = ref.cached_fuel_reference(params, scenarios)
+    files = list((tmp_path / "reference").glob("*.npz"))
+    assert len(files) == 1
+    calls = []
+    monkeypatch.setattr(ref, "fuel_reference", lambda *a, **k: calls.append(1))
+    second = ref.cached_fuel_reference(params, scenarios)
+    assert not calls  # read back, not recomputed
+    assert set(first) == set(second) >= set(ref.RESULT_KEYS)
+    for key in first:
+        np.testing.assert_array_equal(first[key], second[key])
+    # a changed setting, scenario or option is another entry
+    key = ref.reference_key(params, scenarios)
+    assert ref.reference_key(params.replace(pad_radius=5.0), scenarios) != key
+    assert ref.reference_key(params.replace(gravity=9.8), scenarios) != key
+    assert ref.reference_key(params, scenarios + 1e-9) != key
+    assert ref.reference_key(params, scenarios, nodes=30) != key
+    assert files[0].name == f"{key}.npz"
