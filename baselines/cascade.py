@@ -1,41 +1,53 @@
 """Cascade guidance for SoftLandingPlanar-v0: the two-phase burn, a lateral loop, an attitude loop.
 
-A classical baseline of the planar family. It reads only the observation (position and speed,
-never the wind or the drawn values) and the stage's DESIGN values (:class:`PlanarParams`'s
-defaults: mass, exhaust velocity, drag and normal areas, inertia, arms, thruster torque).
+A classical baseline of the planar family. It reads only the observation (position and speeds,
+never the wind or the drawn values) and the settings' DESIGN values (mass, exhaust velocity, drag
+and normal areas, inertia, arms, thruster torque, gimbal limit). Gains: :data:`DEFAULT_GAINS`.
 
 **Vertical channel.** The two-phase burn of ``two-phase-guidance`` (:mod:`baselines.guidance`)
-on the planar observation: the stopping deceleration ``a_req = v^2 / (2 h)`` (the observation's),
-ignition when it reaches ``ignition_margin`` times the net deceleration of full flow at the design
-thrust, the minimum flow until it reaches ``switch_margin`` times that of the MEASURED thrust
-(:func:`baselines.common.two_phase_flow`), then the flow holding ``a_req``. Only the thrust's
-vertical component, ``cos(theta + delta)`` of it, brakes: the flow is divided by it. The drag is
-measured in the coast (the axial accelerometer reads it alone), the thrust once lit (the
-accelerometer less the drag, per unit flow), as in the vertical guidance.
+on the planar observation: the stopping deceleration ``a_req = v^2 / (2 h)`` (computed from h and
+v: the observation's floors h at 1 m), ignition when it reaches ``ignition_margin`` times the net
+deceleration of full flow at the design thrust, the minimum flow until it reaches
+``switch_margin`` times that of the MEASURED thrust (:func:`baselines.common.two_phase_flow`),
+then the flow that holds ``a_req``. Only the thrust's vertical component, ``cos(theta + delta)``
+of it, brakes: the flow is divided by it. The drag area per mass is measured in the coast (the
+axial accelerometer reads the drag alone), the thrust per unit flow once lit (the accelerometer
+less the drag, over ``flow cos(delta)``), as in the vertical guidance.
 
-**Lateral loop.** The zero-effort-miss law toward rest on the pad: the wanted horizontal
-acceleration ``a_x = -(position_gain x / t_go^2 + speed_gain vx / t_go)``, with ``t_go`` the
-predicted time to touchdown (the constant-deceleration burn's ``2 h / v`` once lit; before, the
-coast to the predicted ignition altitude plus that burn), floored at ``min_time_to_go``. It
-becomes a desired tilt through the phase's lateral force per unit tilt:
+**Wind.** The horizontal air velocity ``w`` is estimated by least squares with forgetting
+(``wind_forgetting`` per cycle) on the model ``dvx/dt = a0 + k_w w``: ``a0`` the thrust's and the
+still air's horizontal push (measured thrust and drag, design normal area), ``k_w`` its change
+per m/s of wind (``(kappa + normal_area / m cos^2 theta) rho V``), ``dvx/dt`` the change of the
+measured vx over a cycle (trapezoid of the model over the two cycles). ``k_w`` weighs the samples:
+the estimate is made while the stage is fast (coast and early burn) and then held.
 
-- burn: the thrust tilted by theta pushes ``A sin(theta)`` (``A`` the measured thrust
-  acceleration) and the crossflow's normal force pushes back toward the base, about
-  ``k_N theta`` with ``k_N = normal_area rho V^2 / m`` (design values), so
-  ``theta = a_x / (A - k_N)``, within ``+-max_tilt`` (tapered to ``+-final_tilt`` over the last
-  ``taper_time`` seconds, so that it touches down upright);
-- coast: falling engine-first at 160 m/s, a tilt theta > 0 (nose toward +x) makes a crossflow
-  ``u_n = v sin(theta) > 0``, and the normal force, along ``-e = (-cos theta, sin theta)``,
-  pushes toward -x: body lift moves the stage toward its BASE, opposite to the burn. So
-  ``theta = -coast_gain a_x / k_N``, within ``+-coast_max_tilt`` (the thrusters hold only
-  1-2 deg against the weathercock moment). From ``lead_time`` seconds before the predicted
-  ignition, the burn's tilt is commanded instead, so the stage is already turned when it lights.
+**Lateral loop.** The zero-effort-miss form toward rest on the pad: the wanted horizontal
+acceleration ``a_x = -(position_gain x / t^2 + speed_gain vx / t)``, ``t`` the predicted time to
+touchdown (``2 h / v`` once lit; before, the coast to the predicted ignition altitude
+``v^2 / (2 ignition_margin a_full)`` plus that burn) floored at ``min_time_to_go``; in the coast
+times ``coast_gain``. Less the air's push on the upright stage, ``-(kappa + normal_area / m) rho V
+(vx - w)``, it is asked of the tilt through the phase's lateral force per unit tilt:
 
-**Attitude loop.** A PD on the tilt error with the aerodynamic moment fed forward:
-``M = I (omega^2 (theta_d - theta) - 2 zeta omega q) - M_aero`` (``I`` the design inertia,
-``M_aero = -cp_offset (kappa m + normal_area) rho V u_n`` the design model with the measured
-drag, ``u_n = vx cos theta + v sin theta`` the crossflow of still air). The thrusters give what
-they can (``a[2] = M / rcs_torque``, clipped) throughout; while the engine burns the gimbal gives
+- burn: the thrust tilted by theta pushes ``A theta`` (``A`` the measured thrust per mass) and
+  the crossflow's normal force pushes back toward the base, ``k_N theta`` with
+  ``k_N = normal_area rho V v / m``: ``theta = a_x / (A - k_N)`` (``A - k_N`` floored at A / 4),
+  within ``+-max_tilt``, tapered linearly to ``+-final_tilt`` over the last ``taper_time``
+  seconds to go;
+- coast: falling engine-first, a tilt theta > 0 (nose toward +x) makes the crossflow
+  ``u_n = v sin(theta) > 0`` and the normal force, along ``-e = (-cos theta, sin theta)``,
+  pushes the stage toward -x, toward its BASE: the opposite sign to the burn,
+  ``theta = -a_x / k_N``, within ``+-coast_max_tilt`` (the thrusters hold only 1-2 deg against
+  the weathercock moment at 170 m/s). ``lead_time`` seconds before the predicted ignition the
+  burn's mapping takes over, so that the stage turns before it lights.
+
+**Attitude loop.** Two nested proportional loops (a PD for small errors): the wanted pitch rate
+``q_d = omega / (2 zeta) (theta_d - theta)`` within ``+-max_turn_rate``, the wanted angular
+acceleration ``2 zeta omega (q_d - q)`` (``omega = attitude_frequency``,
+``zeta = attitude_damping``); the bound on the rate keeps the loop out of the limit cycle that
+the gimbal's rate limit drives a plain PD into after a large step. The moment is
+``M = I alpha - M_aero`` with the aerodynamic moment fed forward, ``M_aero = -cp_offset (kappa m +
+normal_area) rho V u_n`` (``u_n = (vx - w) cos theta + v sin theta``). The thrusters give what
+they can throughout (``a[2] = M / rcs_torque``, clipped); while the engine burns the gimbal gives
 the rest, ``sin(delta) = -(M - M_rcs) / (engine_arm T)`` (a positive gimbal pitches the nose
 toward -x), within the gimbal limit.
 

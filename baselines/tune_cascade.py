@@ -34,6 +34,7 @@ SEARCHED = (
     "lead_time",
     "attitude_frequency",
     "attitude_damping",
+    "max_turn_rate",
 )
 
 
