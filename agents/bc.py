@@ -38,6 +38,7 @@ from agents.train_env import make_train_env
 from agents.wrappers import policy_action
 from baselines import CLASSICAL
 from softland_env import ENV_ID, ENV_IDS
+from softland_env import transition as tr
 from softland_env.scoring import rank_key
 from softland_env.transition import N_OBS
 
@@ -182,13 +183,13 @@ class _DaggerRecorder:
         if self.student is not None and teacher_mem is not None:
             teacher_mem = np.array(teacher_mem, copy=True)
             slot = self.teacher.lit_memory_slot  # the teacher knows the engine was started
-            started = (obs[:, 3] > 0) | (obs[:, 5] < 1.0 - 1e-6)
+            started = (obs[:, tr.O_THROTTLE] > 0) | (obs[:, tr.O_IGNITIONS_LEFT] < 1.0 - 1e-6)
             teacher_mem[:, slot] = np.maximum(teacher_mem[:, slot], started)
         teacher, teacher_mem = self.teacher.predict(
             obs, state=teacher_mem, episode_start=episode_start
         )
         stack = stack_frames(stack, obs, episode_start, self.frame_stack)
-        flying = obs[:, 0] > 0  # finished episodes sit at altitude 0
+        flying = obs[:, tr.O_ALTITUDE] > 0  # finished episodes sit at altitude 0
         label = policy_action(
             obs, np.asarray(teacher, dtype=np.float32).reshape(-1, 1), self.transform
         )

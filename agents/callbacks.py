@@ -16,8 +16,9 @@ class InitialActionBias(BaseCallback):
     the engine off and light it at a random moment (about once per ``1/Phi(bias/std)`` cycles), so
     ignition altitudes are explored. Applied once, at the start of a fresh run (not on resume).
 
-    The bias is added to the output layer that gives the mean action: ``action_net`` for PPO,
-    ``actor.mu`` for SAC and TD3 (pre-tanh; TD3's target actor too).
+    The bias is set on the engine command's output (``a[0]``; the planar family's gimbal and
+    thruster outputs keep SB3's initial 0) of the layer that gives the mean action:
+    ``action_net`` for PPO, ``actor.mu`` for SAC and TD3 (pre-tanh; TD3's target actor too).
     """
 
     def __init__(self, bias: float = -1.0, verbose: int = 0) -> None:
@@ -41,7 +42,7 @@ class InitialActionBias(BaseCallback):
             raise ValueError(f"InitialActionBias: no mean-action layer on {type(policy).__name__}")
         with torch.no_grad():
             for layer in layers:
-                layer.bias.fill_(self.bias)
+                layer.bias[:1].fill_(self.bias)  # the engine command only (a[0] in every family)
         if self.verbose:
             print(f"InitialActionBias: mean-action bias set to {self.bias}")
 

@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from agents.policy import InferencePolicy
-from softland_env import ENV_ID, env_params
+from softland_env import ENV_ID
 from softland_env.params import EnvParams
 from softland_env.scoring import rank_key
 

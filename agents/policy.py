@@ -219,10 +219,13 @@ def vecnormalize_path(model_path: str | os.PathLike) -> Path | None:
 
 def frame_stack_of(model: Any) -> int:
     """How many env observations ``model``'s input holds side by side (1: no frame stacking)."""
-    from softland_env.transition import N_OBS
+    from softland_env import FAMILIES
 
     width = int(np.prod(model.observation_space.shape))
-    return max(width // N_OBS, 1) if width % N_OBS == 0 else 1
+    for family in FAMILIES.values():  # registration order: the vertical family's 7 first
+        if width % family.n_obs == 0:
+            return max(width // family.n_obs, 1)
+    return 1
 
 
 def stack_frames(

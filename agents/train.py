@@ -58,7 +58,6 @@ from agents.dataclass_cli import arg, parse
 from agents.evaluation import (
     EVAL_CARRIED_SETTINGS,  # noqa: F401  (softland.sweeps reads it here)
     EVAL_EPISODES,
-    EVAL_KEYS,
     EVAL_SCALES,
     ScenarioSets,
     eval_policy,
@@ -236,8 +235,8 @@ def harness_eval_callback(
             t0 = time.perf_counter()
             scores = validation.score(eval_policy(self.model, action_transform))
             for scale, s in scores.items():
-                for key in EVAL_KEYS:
-                    self.logger.record(f"eval_x{scale:g}/{key}", s[key])
+                for key, value in s.items():  # the EVAL_KEYS the env's family has
+                    self.logger.record(f"eval_x{scale:g}/{key}", value)
             key = rank_key(scores)
             record = evaluation_record(
                 scores,
@@ -259,8 +258,12 @@ def harness_eval_callback(
                 (output_dir / "best.json").write_text(json.dumps(record, indent=2))
             if self.verbose:
                 cells = " ".join(
-                    f"x{sc:g}: P2={v['p_soft_2']:.3f} Vk={v['mean']:.2f} "
-                    f"fuel/same-speed={v['fuel_same_speed_ratio']:.4f}"
+                    f"x{sc:g}: P(success)={v['p_success']:.3f} Vk={v['mean']:.2f} "
+                    + (
+                        f"fuel/same-speed={v['fuel_same_speed_ratio']:.4f}"
+                        if "fuel_same_speed_ratio" in v
+                        else f"fuel={v['fuel_mean']:.0f} kg"
+                    )
                     for sc, v in scores.items()
                 )
                 print(

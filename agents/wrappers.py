@@ -4,9 +4,10 @@
 a shutdown for good. Why: with per-step Gaussian exploration a lit engine is shut down within a few
 cycles (the noise crosses 0), so the agent never sees a complete burn and learns "ignite at once"
 or "never burn". The stage still shuts its engine down itself at zero speed. The transform is a
-function of the observation alone (observation 3, the throttle, is > 0 exactly while the engine
-burns), so the trained policy is flown on the plain env by applying :func:`stay_lit` to its actions
-(``agents.load`` does that for models trained with it).
+function of the observation alone (the throttle's observation, slot 3 of the vertical family's,
+7 of the planar's, is > 0 exactly while the engine burns; only the engine command ``a[0]`` is
+changed), so the trained policy is flown on the plain env by applying :func:`stay_lit` to its
+actions (``agents.load`` does that for models trained with it).
 
 ``LitThrottle``: as ``StayLit``, and once lit the whole command range [-1, 1] maps onto the
 throttle range (60 % at -1, 100 % at +1). Why: under ``StayLit`` a policy whose mean sits below 0
@@ -24,16 +25,26 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 #: Smallest positive command: engine lit at minimum flow (195 kg/s).
 MIN_LIT = 1e-6
-THROTTLE_OBS = 3
-IGNITIONS_OBS = 5
+
+
+def _slots(width: int) -> tuple[int, int]:
+    """The throttle's and the ignitions' observation slots of the family whose observation has
+    ``width`` entries (the vertical family's 3 and 5, the planar family's 7 and 10)."""
+    from softland_env import FAMILIES
+
+    for family in FAMILIES.values():
+        slots = family.observation_slots
+        if family.n_obs == width and "throttle" in slots and "ignitions_left" in slots:
+            return slots["throttle"], slots["ignitions_left"]
+    raise ValueError(f"no env family has an observation of {width} entries with a throttle")
 
 
 def stay_lit(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """Actions ``a <= 0`` raised to the minimum lit command where the engine burns (obs[3] > 0)."""
     obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
     acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
-    lit = obs[:, THROTTLE_OBS] > 0
-    acts[lit] = np.maximum(acts[lit], MIN_LIT)
+    lit = obs[:, _slots(obs.shape[1])[0]] > 0
+    acts[lit, 0] = np.maximum(acts[lit, 0], MIN_LIT)
     return acts.reshape(np.shape(actions))
 
 
@@ -41,8 +52,8 @@ def lit_throttle(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """Where the engine burns (obs[3] > 0), map the command [-1, 1] onto the lit range (0, 1]."""
     obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
     acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
-    lit = obs[:, THROTTLE_OBS] > 0
-    acts[lit] = np.maximum(0.5 * (np.clip(acts[lit], -1.0, 1.0) + 1.0), MIN_LIT)
+    lit = obs[:, _slots(obs.shape[1])[0]] > 0
+    acts[lit, 0] = np.maximum(0.5 * (np.clip(acts[lit, 0], -1.0, 1.0) + 1.0), MIN_LIT)
     return acts.reshape(np.shape(actions))
 
 
@@ -54,12 +65,13 @@ def started_throttle(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     obs = np.asarray(obs).reshape(-1, np.shape(obs)[-1])
     acts = np.array(actions, dtype=np.float32).reshape(obs.shape[0], -1)
     started = _started(obs)
-    acts[started] = np.maximum(0.5 * (np.clip(acts[started], -1.0, 1.0) + 1.0), MIN_LIT)
+    acts[started, 0] = np.maximum(0.5 * (np.clip(acts[started, 0], -1.0, 1.0) + 1.0), MIN_LIT)
     return acts.reshape(np.shape(actions))
 
 
 def _started(obs: np.ndarray) -> np.ndarray:
-    return (obs[:, IGNITIONS_OBS] < 1.0 - 1e-6) | (obs[:, THROTTLE_OBS] > 0)
+    throttle, ignitions = _slots(obs.shape[1])
+    return (obs[:, ignitions] < 1.0 - 1e-6) | (obs[:, throttle] > 0)
 
 
 def policy_action(obs: np.ndarray, env_actions: np.ndarray, transform: str | None) -> np.ndarray:
@@ -73,8 +85,8 @@ def policy_action(obs: np.ndarray, env_actions: np.ndarray, transform: str | Non
         return acts.reshape(np.shape(env_actions))
     if transform not in ("lit_throttle", "started_throttle"):
         raise ValueError(f"unknown action transform {transform!r}; known: {sorted(TRANSFORMS)}")
-    lit = obs[:, THROTTLE_OBS] > 0 if transform == "lit_throttle" else _started(obs)
-    acts[lit] = np.clip(2.0 * acts[lit] - 1.0, -1.0, 1.0)
+    lit = obs[:, _slots(obs.shape[1])[0]] > 0 if transform == "lit_throttle" else _started(obs)
+    acts[lit, 0] = np.clip(2.0 * acts[lit, 0] - 1.0, -1.0, 1.0)
     return acts.reshape(np.shape(env_actions))
 
 

@@ -279,6 +279,11 @@ ENV_NOTES = {
         "trained for it by name, the v0 agents flown as they are as name@SoftLanding-v0",
         "_hard",
     ),
+    "SoftLandingPlanar-v0": (
+        "the stage in a vertical plane: attitude, a gimballed engine, cold-gas thrusters, wind and "
+        "gusts (docs/physics.md); success is every touchdown criterion at once",
+        "_planar",
+    ),
 }
 
 
@@ -308,7 +313,7 @@ def write_outputs(
     for env_id, entries in sections.items():
         note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))
         md += (
-            f"\n## {env_id}\n\n{note[0].upper() + note[1:]}.\n"
+            f"\n## {env_id}\n\n{(note[:1].upper() + note[1:] + '.') if note else ''}\n"
             + markdown_table(entries, scales, env_id)
             + "\n"
         )
