@@ -200,7 +200,9 @@ def _factory(spec: str) -> Callable[[Any], Any]:
     try:
         factory = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as exc:
-        raise ValueError(f"policy {spec!r}: cannot import {attr!r} from {module!r} ({exc})") from None
+        raise ValueError(
+            f"policy {spec!r}: cannot import {attr!r} from {module!r} ({exc})"
+        ) from None
     if not callable(factory):
         raise ValueError(f"policy {spec!r}: {attr!r} is not callable")
     return factory

@@ -1,4 +1,4 @@
-"""N episodes of one env family as row arrays: the one batched stepper under every batched front end.
+"""N episodes of one env family as row arrays: the one batched stepper under every front end.
 
 :class:`EnvBatch` holds the state rows, each env's own random generator and scenario, resets,
 the one action check and the end-of-episode records, all as the env's family declares them
@@ -293,9 +293,7 @@ class EnvBatch:
         self.action_space: spaces.Box = family.action_space(self.params)
         self.metadata: dict[str, Any] = METADATA
         self.cfg: np.ndarray = self.params.kernel_vector()
-        self.state: np.ndarray = np.zeros(
-            (n, family.state_width(self.params)), dtype=np.float64
-        )
+        self.state: np.ndarray = np.zeros((n, family.state_width(self.params)), dtype=np.float64)
         #: Whether each episode draws a sensor-noise key (after its scenario, from its generator).
         self.noisy: bool = self.params.noisy
         #: Each env's physical values (the family's ``P_*`` columns).
@@ -340,8 +338,9 @@ class EnvBatch:
     ) -> None:
         """Advance the rows by one cycle (``dt`` = 0.04 s); outputs are written in place.
 
-        ``actions``: float64 of shape (N,) (or (N, A)), already checked (:func:`checked_actions`). ``active``:
-        a bool mask of the rows to step (default all); the others, and their outputs, are untouched.
+        ``actions``: float64 of shape (N,) (or (N, A)), already checked (:func:`checked_actions`).
+        ``active``: a bool mask of the rows to step (default all); the others, and their outputs,
+        are untouched.
         """
         self._step_kernel(
             self.state,
@@ -484,9 +483,7 @@ class EnvBatch:
         if indices is None:
             self._observe_batch(self.state, self.cfg, obs)
         else:
-            self._observe_rows(
-                self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs
-            )
+            self._observe_rows(self.state, self.cfg, np.asarray(indices, dtype=np.int64), obs)
 
     # -- records -------------------------------------------------------------------------------
 
@@ -571,7 +568,8 @@ class EnvBatch:
             self.soft_landing_speed[i] = value
         else:
             raise AttributeError(
-                f"cannot set {name!r} on a {self.family.name} batch; settable: {list(SETTABLE_ATTRIBUTES)}"
+                f"cannot set {name!r} on a {self.family.name} batch; "
+                f"settable: {list(SETTABLE_ATTRIBUTES)}"
             )
 
     # -- rendering -----------------------------------------------------------------------------

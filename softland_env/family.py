@@ -14,13 +14,13 @@ A new family goes in its own module (or subpackage) that builds an :class:`EnvFa
 The kernels (``family.kernels``, a module or any namespace) must provide, with N rows of float64
 state (``state``), physical values (``physical``) and the settings vector ``cfg``:
 
-=====================================================================  =========================
-``reset_rows_batch(indices, values, drawn, keys, sigma, cfg, state, physical, scenarios)``  start episodes
-``step_rows(state, physical, cfg, actions, active, obs, rewards, terminated, truncated)``    one cycle
-``step_rows_parallel(...)``                                            the same over threads
-``observe_batch(state, cfg, obs)`` / ``observe_rows(state, cfg, indices, obs)``  observations
-``env_step(state, physical, cfg, action)`` / ``observe(state, cfg, out)``  one row (single env)
-=====================================================================  =========================
+- ``reset_rows_batch(indices, values, drawn, keys, sigma, cfg, state, physical, scenarios)``:
+  start episodes in the rows ``indices`` (drawn normals or given scenarios, per-episode keys);
+- ``step_rows(state, physical, cfg, actions, active, obs, rewards, terminated, truncated)``:
+  one cycle of the rows of ``active`` (empty: all), and ``step_rows_parallel`` over threads;
+- ``observe_batch(state, cfg, obs)``, ``observe_rows(state, cfg, indices, obs)``: observations;
+- ``env_step(state, physical, cfg, action)``, ``observe(state, cfg, out)``: one row (the single
+  env).
 
 ``actions`` is (N,) for a one-dimensional action and (N, A) otherwise; ``action`` is a float for
 one dimension and an (A,) array otherwise.
@@ -159,7 +159,7 @@ class EnvFamily:
         return {key: float(row[k]) for k, key in enumerate(self.scenario_keys)}
 
 
-# -- the families and their ids ---------------------------------------------------------------------
+# -- the families and their ids -------------------------------------------------------------------
 
 FAMILIES: dict[str, EnvFamily] = {}
 _FAMILY_OF_ID: dict[str, EnvFamily] = {}

@@ -12,8 +12,8 @@ x1, x2, x3; model selection's validation scales):
    frugal by landing harder (``fuel_bound_ratio``, then ``fuel_mean`` [kg], where it is absent).
 
 Summaries written before 0.5.0 have no ``p_success``; their ``p_soft_2`` is the same figure.
-While no landing is a success, lower mean landing speed breaks the tie instead of fuel: less fuel would
-otherwise favour never lighting the engine.
+While no landing is a success, lower mean landing speed breaks the tie instead of fuel: less fuel
+would otherwise favour never lighting the engine.
 """
 
 from __future__ import annotations

@@ -27,9 +27,7 @@ from softland_env.batch import EnvBatch, checked_actions, seed_list
 from softland_env.family import EnvFamily
 
 
-def add_reset_infos(
-    batch: EnvBatch, infos: dict[str, Any], indices: np.ndarray
-) -> dict[str, Any]:
+def add_reset_infos(batch: EnvBatch, infos: dict[str, Any], indices: np.ndarray) -> dict[str, Any]:
     """Add ``{"scenario": ...}`` of the envs just reset, in Gymnasium's vector info layout."""
     _put_scenarios(batch, infos, indices)
     return infos

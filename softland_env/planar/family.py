@@ -79,6 +79,7 @@ RECORD_COLUMNS = tuple(RecordColumn(k, "float", _UNITS[k], k) for k in RECORD_FL
     RecordColumn(k, "bool", "-", CRITERIA.get(k, k)) for k in RECORD_BOOL_KEYS
 )
 
+
 def check_scenario_array(scenarios: np.ndarray) -> np.ndarray:
     """An (N, 12) array in SCENARIO_KEYS order, finite, relative deviations > -1."""
     arr = np.asarray(scenarios, dtype=np.float64)

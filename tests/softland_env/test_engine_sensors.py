@@ -12,10 +12,9 @@ import softland_env
 from reference import reference_engine_episode
 from softland_env import transition as tr
 from softland_env.batch import EnvBatch
-from softland_env.vertical import SoftLandingEnv
 from softland_env.harness import evaluate, make_scenarios
 from softland_env.params import HARD_PARAMS
-from softland_env.vertical import SoftLandingVectorEnv
+from softland_env.vertical import SoftLandingEnv, SoftLandingVectorEnv
 
 
 def _throttle(k, ign):

@@ -23,9 +23,9 @@ from baselines.guidance import GuidancePolicy
 from reference import reference_episode
 from softland_env import transition as tr
 from softland_env.config import SCENARIO_KEYS, STUDY_DISPERSION, TRUNCATION_SIGMAS
-from softland_env.vertical import SoftLandingEnv
 from softland_env.harness import EvaluationResult, evaluate, make_scenarios
 from softland_env.io import atomic_write
+from softland_env.vertical import SoftLandingEnv
 
 ENV_ID = "SoftLanding-v0"
 #: Every combination of +-4 sigma on the five variables (32 scenarios).

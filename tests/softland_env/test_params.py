@@ -11,9 +11,8 @@ import pytest
 
 import softland_env
 from softland_env import transition as tr
-from softland_env.vertical import SoftLandingEnv
 from softland_env.params import DERIVED, KERNEL_FIELDS, KERNEL_LAYOUT, EnvParams, slot
-from softland_env.vertical import VERTICAL
+from softland_env.vertical import VERTICAL, SoftLandingEnv
 
 
 def test_every_field_has_a_unit_and_a_row_in_the_env_docstring():

@@ -5,8 +5,8 @@ import pytest
 
 from reference import reference_episode
 from softland_env import transition as tr
-from softland_env.vertical import SoftLandingEnv
 from softland_env.physics import EV_LEVEL, EV_STOP, advance, air_density
+from softland_env.vertical import SoftLandingEnv
 
 SEQUENCES = [
     # (ignition cycle, action): hard landing at full flow; shutdowns at V = 0 above the ground
