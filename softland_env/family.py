@@ -91,7 +91,7 @@ class EnvFamily:
     #: The per-episode records, floats then flags, in the order :attr:`record_blocks` returns.
     record_columns: tuple[RecordColumn, ...]
     #: ``record_blocks(state_rows, params, soft_landing_speed_rows) -> (floats, flags)``.
-    record_blocks: Callable[[np.ndarray, Any, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    record_blocks: Callable[[np.ndarray, Any, np.ndarray | float], tuple[np.ndarray, np.ndarray]]
     #: Summary statistics of this family beyond the generic ones (see ``harness.summarize``).
     summary_stats: tuple[SummaryStat, ...]
     #: Registered env ids and their settings.

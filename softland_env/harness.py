@@ -143,7 +143,7 @@ def summarize(
     vk = np.asarray(landing_speed, dtype=np.float64)
     with np.errstate(invalid="ignore"):
         success = vk <= soft_landing_speed
-    records = {
+    records: dict[str, Any] = {
         "landing_speed": vk,
         "fuel_used": np.asarray(fuel_used, dtype=np.float64),
         "is_success": success,

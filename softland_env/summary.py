@@ -130,7 +130,7 @@ def same_speed_ratios(fuel_used: np.ndarray, same_speed_bound: np.ndarray) -> np
         return np.where(same > 0.0, fuel / same, np.where(fuel > 0.0, np.inf, 1.0))
 
 
-def partials(records: Mapping[str, np.ndarray], family: EnvFamily | None = None) -> np.ndarray:
+def partials(records: Mapping[str, Any], family: EnvFamily | None = None) -> np.ndarray:
     """One block of records as a row of mergeable sums (columns :func:`partial_fields`).
 
     ``records`` holds at least ``landing_speed`` (NaN: not landed), ``fuel_used`` and
@@ -357,7 +357,7 @@ _MOMENT_FIELDS = ("landed", "v_mean", "v_m2", "v_m3", "v_m4")
 
 
 def summarize_records(
-    records: Mapping[str, np.ndarray], family: EnvFamily | None = None
+    records: Mapping[str, Any], family: EnvFamily | None = None
 ) -> dict[str, Any]:
     """The summary of one set of per-episode records: :func:`partials`, then
     :func:`from_partials`."""

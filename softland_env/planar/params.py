@@ -404,7 +404,9 @@ def slot(name: str) -> int:
         raise KeyError(f"{name!r} is not read by the kernels; layout: {KERNEL_LAYOUT}") from None
 
 
-def make_params(params: PlanarParams | Mapping[str, Any] | None = None, **settings: Any):
+def make_params(
+    params: PlanarParams | Mapping[str, Any] | None = None, **settings: Any
+) -> PlanarParams:
     """A :class:`PlanarParams` from one, from a mapping or keyword settings, or both."""
     if params is not None and not isinstance(params, PlanarParams):
         if isinstance(params, Mapping):

@@ -320,7 +320,7 @@ class _Scenario:
         side (the ignition state linear in tau), lasting ``tf`` [s], with the known acceleration
         ``ext`` (None: :meth:`drag_guess`). None when the solver fails."""
         prm = self.params
-        pb = _burn_problem(self.nodes)
+        pb: Any = _burn_problem(self.nodes)  # cvxpy values are arrays once solved
         n = self.nodes
         s = self.coast.at(t_c)
         m = self.p["mass"]
@@ -362,7 +362,7 @@ class _Scenario:
         self.solves += 1
         if not pb.solve():
             return None
-        r, w, z = pb.r.value, pb.w.value, pb.z.value
+        r, w, z = (np.asarray(v, dtype=np.float64) for v in (pb.r.value, pb.w.value, pb.z.value))
         mass = np.exp(z)
         tau = float(pb.tau.value)
         return {
@@ -676,7 +676,7 @@ def cached_fuel_reference(
 
     def write(f: Any) -> None:
         buf = io.BytesIO()
-        np.savez(buf, **out)
+        np.savez(buf, **out)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
         f.write(buf.getvalue())
 
     atomic_write(path, write, mode="wb")
