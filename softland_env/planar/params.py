@@ -155,10 +155,11 @@ class PlanarParams:
         "rocket-recycling uses 30 deg/s)",
     )
     rcs_torque: float = setting(
-        5.0e4,
+        2.5e4,
         "N m",
-        "pitch torque of the cold-gas thrusters at full command (engineering guess: ~2 kN of "
-        "nitrogen thrust at rcs_arm)",
+        "pitch torque of the cold-gas thrusters at full command (engineering guess: ~1 kN of "
+        "nitrogen thrust at rcs_arm; at 5e4 the cascade guidance lands 99.8 % at x1, see "
+        "docs/physics.md)",
         "non_negative",
     )
     rcs_arm: float = setting(

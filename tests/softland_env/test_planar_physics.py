@@ -26,6 +26,7 @@ from softland_env.planar.scenario import (
     validate_dispersion,
     validate_scenario,
 )
+from softland_env.vertical import VERTICAL
 
 RHO = (1.22235514, -0.11422776, 0.00368329, -0.404e-3)
 DEG = math.pi / 180.0
@@ -85,7 +86,7 @@ def test_reduces_to_the_vertical_family_exactly(scenario, programme, engine):
     vcfg = vparams.kernel_vector()
     vstate = np.zeros(vt.state_width(0))
     vphysical = np.zeros(vt.N_PARAMS)
-    initial_rows(vcfg, scenario, vstate, vphysical)
+    initial_rows(VERTICAL, vcfg, scenario, vstate, vphysical)
     params = PlanarParams(**CALM, **engine)
     cfg, state, physical = tr.start_episode(params, scenario)
     worst = 0.0
