@@ -52,7 +52,7 @@ the rest, ``sin(delta) = -(M - M_rcs) / (engine_arm T)`` (a positive gimbal pitc
 toward -x), within the gimbal limit.
 
 The gains are tuned on the VALIDATION scenario set, never the test set
-(``python -m baselines.tune_cascade``; docs/baselines-cascade-draft.md).
+(``python -m baselines.tune_cascade``; docs/baselines.md, "cascade-guidance").
 """
 
 from __future__ import annotations

@@ -23,12 +23,12 @@ easier than the rigid body's; but the cone (``max_tilt`` of the vertical by defa
 narrower than what a tilted body can point, the gusts are left out (only the mean wind), and the
 drag is iterated to a fixed point rather than optimised over. On the vertical case (planar keys 0,
 no wind) it agrees with :func:`softland_env.bound.fuel_bound`, a true floor, to the discretisation
-error (docs/convex-reference-draft.md).
+error (docs/baselines.md, "The convex fuel reference").
 
 ``cvxpy`` (with the Clarabel solver) is imported inside the functions: ``pip install
 softland[convex]``. The problem is built once per process (DPP, parameters re-set per solve).
 
-Formulation and measured figures: docs/convex-reference-draft.md.
+Formulation and measured figures: docs/baselines.md, "The convex fuel reference".
 """
 
 from __future__ import annotations
