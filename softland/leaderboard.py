@@ -366,15 +366,19 @@ def write_outputs(
             f"Landing-speed CDF, {env_id}, test set, dispersion x{scale:g}",
             log_x=True,
         )
+        bounded = family_of_id(env_id).fuel_bound is not None
+        fuel_key = "fuel_bound_ratio" if bounded else "fuel_mean"
         paths["fuel" + suffix] = plots.plot_fuel_vs_soft(
             [
-                (e.name, sc, e.results[sc]["fuel_bound_ratio"], success(e.results[sc]))
+                (e.name, sc, e.results[sc][fuel_key], success(e.results[sc]))
                 for e in entries
                 if e.kind != "reference"
                 for sc in scales
             ],
             out / f"fuel_vs_soft{suffix}.png",
-            f"Fuel versus soft landing ({env_id}, test set)",
+            f"Fuel versus success ({env_id}, test set)",
+            xlabel="mean fuel / perfect-knowledge bound" if bounded else "mean fuel [kg]",
+            ylabel="P(Vk <= 2 m/s)" if bounded else "P(success)",
         )
         if frontiers and env_id in frontiers:
             fr = frontiers[env_id]

@@ -110,9 +110,14 @@ def plot_series(
 
 
 def plot_fuel_vs_soft(
-    points: Sequence[tuple[str, float, float, float]], path: str | Path, title: str
+    points: Sequence[tuple[str, float, float, float]],
+    path: str | Path,
+    title: str,
+    xlabel: str = "mean fuel / perfect-knowledge bound",
+    ylabel: str = "P(Vk <= 2 m/s)",
 ) -> Path:
-    """One point per policy and dispersion: (policy, scale, fuel / bound, P(Vk <= 2 m/s)).
+    """One point per policy and dispersion: (policy, scale, fuel figure, P(success)); the fuel
+    figure is fuel / bound where the family has a bound (a line at 1), else the fuel [kg].
 
     A colour per policy, a marker per dispersion scale, a legend rather than labels on the points
     (the good policies sit on top of each other near P = 1).
@@ -129,9 +134,10 @@ def plot_fuel_vs_soft(
         ax.scatter([], [], color=colours[name], marker="o", label=name)
     for scale in scales:
         ax.scatter([], [], color="grey", marker=markers[scale], label=f"dispersion x{scale:g}")
-    ax.axvline(1.0, color="grey", ls=":", lw=1)
-    ax.set_xlabel("mean fuel / perfect-knowledge bound")
-    ax.set_ylabel("P(Vk <= 2 m/s)")
+    if "bound" in xlabel:
+        ax.axvline(1.0, color="grey", ls=":", lw=1)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
