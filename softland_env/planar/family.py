@@ -139,7 +139,7 @@ PLANAR = register_family(
         column_headers={
             "p_success": "P(success) %",
             "p_soft_vertical": "P(Vk<=2) %",
-            "p_soft_lateral": "P(|vx|<=1) %",
+            "p_soft_lateral": "P(vx<=1) %",
             "p_on_pad": "P(on pad) %",
             "p_upright": "P(tilt<=5) %",
             "p_steady": "P(rate<=5) %",
