@@ -13,50 +13,19 @@ raising ``ValueError`` that names the field.
 
 from __future__ import annotations
 
-import math
-import numbers
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from softland_env.config import SCENARIO_KEYS, validate_dispersion
-
-_CHECKS: dict[str, Callable[[Any], bool]] = {
-    "positive": lambda x: x > 0,
-    "non_negative": lambda x: x >= 0,
-    "finite": lambda x: True,
-}
-_CHECK_WORDS = {
-    "positive": "a positive finite number",
-    "non_negative": "a non-negative finite number",
-    "finite": "a finite number",
-}
-
-
-def setting(
-    default: Any,
-    unit: str,
-    doc: str,
-    check: str = "positive",
-    kernel: bool = True,
-    kind: str = "float",
-) -> Any:
-    """A dataclass field with its unit, its check and whether the kernels read it."""
-    return field(
-        default=default,
-        metadata={"unit": unit, "doc": doc, "check": check, "kernel": kernel, "kind": kind},
-    )
+from softland_env.settings import Settings, kernel_fields, setting
 
 
 @dataclass(frozen=True)
-class EnvParams:
-    """Every setting of a SoftLanding env: the stage, the episode, the reward, the dispersion.
-
-    SI units; each field's unit is in ``dataclasses.fields(EnvParams)[i].metadata["unit"]`` and in
-    the env's Arguments table. Frozen and hashable; :meth:`replace` gives a validated copy.
-    """
+class StageSettings(Settings):
+    """The study's stage, its engine, the episode, the reward, the engine's dynamics and the
+    sensors: the settings every family of SoftLanding envs has, with the same names and defaults.
+    SI units; each field's unit is in ``dataclasses.fields(cls)[i].metadata["unit"]``."""
 
     # -- the stage, its engine and the simulation --------------------------------------------
     gravity: float = setting(9.81, "m/s^2", "g, Earth's, as the study means")
@@ -124,6 +93,17 @@ class EnvParams:
         "non_negative",
         kernel=False,
     )
+
+
+@dataclass(frozen=True)
+class EnvParams(StageSettings):
+    """Every setting of a SoftLanding env: :class:`StageSettings` (the stage, the episode, the
+    reward, the engine's dynamics, the sensors), then the dispersion.
+
+    SI units; each field's unit is in ``dataclasses.fields(EnvParams)[i].metadata["unit"]`` and in
+    the env's Arguments table. Frozen and hashable; :meth:`replace` gives a validated copy.
+    """
+
     # -- the dispersion (read when an episode's scenario is drawn) ----------------------------
     dispersion: Any = setting(
         None,
@@ -140,84 +120,8 @@ class EnvParams:
         kernel=False,
     )
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            kind = f.metadata["kind"]
-            value = getattr(self, f.name)
-            if kind == "dispersion":
-                # Stored as a tuple of (variable, sigma) pairs in SCENARIO_KEYS order: hashable.
-                if value is not None and not isinstance(value, (Mapping, tuple)):
-                    raise ValueError(f"dispersion must be a mapping of sigmas, got {value!r}")
-                given = dict(value) if value is not None else None
-                sigma = validate_dispersion(given, 1.0)
-                object.__setattr__(self, f.name, tuple((k, sigma[k]) for k in SCENARIO_KEYS))
-                continue
-            if kind == "int":
-                if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                    raise ValueError(f"{f.name} must be an integer >= 1, got {value!r}")
-                object.__setattr__(self, f.name, int(value))
-                continue
-            check = f.metadata["check"]
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, numbers.Real)
-                or not math.isfinite(value)
-                or not _CHECKS[check](value)
-            ):
-                raise ValueError(f"{f.name} must be {_CHECK_WORDS[check]}, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-        if self.dry_mass >= self.initial_mass:
-            raise ValueError(
-                f"dry_mass ({self.dry_mass}) must be below initial_mass ({self.initial_mass})"
-            )
-        if self.min_flow > self.max_flow:
-            raise ValueError(
-                f"min_flow ({self.min_flow}) must not exceed max_flow ({self.max_flow})"
-            )
-        cycles = self.sensor_delay / self.dt
-        if abs(cycles - round(cycles)) > 1e-9 * max(1.0, cycles):
-            raise ValueError(
-                f"sensor_delay must be a multiple of dt ({self.dt} s), got {self.sensor_delay!r}"
-            )
-
-    # -- construction ----------------------------------------------------------------------------
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_overrides(cls, overrides: Mapping[str, Any] | None = None) -> EnvParams:
-        """Design values with some replaced; an unknown name raises ``ValueError`` naming it."""
-        return cls().replace(**dict(overrides or {}))
-
-    def replace(self, **changes: Any) -> EnvParams:
-        """A validated copy with some settings changed; unknown names raise ``ValueError``."""
-        known = self.field_names()
-        unknown = sorted(set(changes) - set(known))
-        if unknown:
-            raise ValueError(f"unknown setting(s) {unknown}; known: {sorted(known)}")
-        dispersion = changes.get("dispersion")
-        if isinstance(dispersion, Mapping):  # a partial dict changes only the sigmas it names
-            changes["dispersion"] = {**dict(self.dispersion), **dict(dispersion)}
-        return replace(self, **changes)
-
-    def as_dict(self) -> dict[str, Any]:
-        out = asdict(self)
-        out["dispersion"] = dict(self.dispersion)
-        return out
-
-    # -- derived values --------------------------------------------------------------------------
-
-    @property
-    def drag_area(self) -> float:
-        """cx * S / 2 [m^2] at the design values."""
-        return 0.5 * self.drag_coefficient * self.reference_area
-
-    @property
-    def sensor_delay_cycles(self) -> int:
-        """``sensor_delay`` in cycles."""
-        return int(round(self.sensor_delay / self.dt))
+    _scenario_keys = SCENARIO_KEYS
+    _validate_dispersion = staticmethod(validate_dispersion)
 
     @property
     def noisy(self) -> bool:
@@ -240,20 +144,9 @@ class EnvParams:
             or sigma["engine_time_constant"] > 0
         )
 
-    @property
-    def sigma(self) -> dict[str, float]:
-        """The effective sigma of each relative deviation: ``dispersion`` times the scale."""
-        return validate_dispersion(dict(self.dispersion), self.dispersion_scale)
-
-    def kernel_vector(self) -> np.ndarray:
-        """The float64 settings vector the compiled kernels read (layout :data:`KERNEL_LAYOUT`)."""
-        values = [float(getattr(self, name)) for name in KERNEL_FIELDS]
-        values += [float(derive(self)) for derive in DERIVED.values()]
-        return np.array(values, dtype=np.float64)
-
 
 #: The settings the kernels read, in their slot order, then values derived from them.
-KERNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(EnvParams) if f.metadata["kernel"])
+KERNEL_FIELDS: tuple[str, ...] = kernel_fields(EnvParams)
 # Reciprocals: multiplications were cheaper than divisions in the observation (a third of a row).
 DERIVED: dict[str, Callable[[EnvParams], float]] = {
     "inv_altitude_scale": lambda p: 1.0 / p.initial_altitude,
@@ -265,6 +158,8 @@ DERIVED: dict[str, Callable[[EnvParams], float]] = {
     "engine_dynamics": lambda p: float(p.engine_dynamics),
 }
 KERNEL_LAYOUT: tuple[str, ...] = KERNEL_FIELDS + tuple(DERIVED)
+EnvParams._kernel_fields = KERNEL_FIELDS
+EnvParams._derived = DERIVED
 N_CFG = len(KERNEL_LAYOUT)
 
 

@@ -15,17 +15,15 @@ start of the leg (the vertical family's figures).
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from softland_env.params import _CHECK_WORDS as _VERTICAL_CHECK_WORDS
-from softland_env.params import _CHECKS as _VERTICAL_CHECKS
-from softland_env.params import setting
+from softland_env.params import StageSettings
 from softland_env.planar.scenario import SCENARIO_KEYS, validate_dispersion
+from softland_env.settings import CHECK_WORDS as _VERTICAL_CHECK_WORDS
+from softland_env.settings import CHECKS as _VERTICAL_CHECKS
+from softland_env.settings import kernel_fields, setting
 
 _CHECKS: dict[str, Callable[[Any], bool]] = {
     **_VERTICAL_CHECKS,
@@ -39,80 +37,16 @@ STAGE_LENGTH = 40.0
 
 
 @dataclass(frozen=True)
-class PlanarParams:
+class PlanarParams(StageSettings):
     """Every setting of a SoftLandingPlanar env. SI units except angles (degrees, as named).
 
-    The first block is :class:`~softland_env.params.EnvParams` field for field (same names, same
-    defaults); the rest is the planar family's own. Frozen and hashable; :meth:`replace` gives a
-    validated copy.
+    The first fields are :class:`~softland_env.params.StageSettings`' (the stage, the episode, the
+    reward, the engine's dynamics, the sensors: the vertical family's, same names and defaults;
+    here ``velocimeter_noise`` applies to both velocity components and ``accelerometer_noise`` to
+    the axial accelerometer); the rest is the planar family's own. Frozen and hashable;
+    :meth:`replace` gives a validated copy.
     """
 
-    # -- the stage, its engine and the simulation (as SoftLanding-v0) -------------------------
-    gravity: float = setting(9.81, "m/s^2", "g, Earth's, as the study means")
-    exhaust_velocity: float = setting(2766.0, "m/s", "beta, thrust per unit fuel flow")
-    drag_coefficient: float = setting(0.8, "-", "cx")
-    reference_area: float = setting(
-        10.75, "m^2", "S, mid-section area (Falcon 9 first stage; see docs/physics.md)"
-    )
-    initial_altitude: float = setting(2000.0, "m", "start of the leg; also the altitude scale")
-    initial_speed: float = setting(160.0, "m/s", "downward speed at the start", "non_negative")
-    initial_mass: float = setting(20000.0, "kg", "mass at the start")
-    dry_mass: float = setting(15000.0, "kg", "mass at which the engine starves (burnout)")
-    min_flow: float = setting(195.0, "kg/s", "fuel flow at 60 % throttle", "non_negative")
-    max_flow: float = setting(325.0, "kg/s", "fuel flow at 100 % throttle")
-    design_flow: float = setting(305.0, "kg/s", "flow of the study's design programme")
-    dt: float = setting(0.04, "s", "control and measurement cycle")
-    substeps: int = setting(
-        1, "-", "RK4 steps per cycle (events are located regardless)", kind="int"
-    )
-    # -- the episode -------------------------------------------------------------------------
-    max_ignitions: int = setting(1, "-", "how many times the engine can be lit", kind="int")
-    max_time: float = setting(60.0, "s", "time limit (truncation)")
-    soft_landing_speed: float = setting(
-        2.0, "m/s", "vertical touchdown speed at or below which a touchdown is soft", kernel=False
-    )
-    # -- the reward (v0's terms) -------------------------------------------------------------
-    fuel_penalty: float = setting(
-        1.0 / 500.0, "1/kg", "reward per kg of fuel (subtracted)", "finite"
-    )
-    soft_landing_bonus: float = setting(10.0, "-", "reward of a zero-speed touchdown", "finite")
-    bonus_speed_scale: float = setting(2.0, "m/s", "decay of the bonus with landing speed")
-    impact_penalty: float = setting(
-        0.1, "s/m", "reward per m/s of vertical landing speed (subtracted)", "finite"
-    )
-    shaping_weight: float = setting(
-        0.1, "s/m", "weight of the potential-based shaping (0: none)", "finite"
-    )
-    # -- engine dynamics (0 as in the study) -------------------------------------------------
-    ignition_delay: float = setting(
-        0.0,
-        "s",
-        "thrust onset this long after the start of the cycle the engine is lit in",
-        "non_negative",
-    )
-    engine_time_constant: float = setting(
-        0.0,
-        "s",
-        "first-order lag of the flow after onset, dq/dt = (q_cmd - q) / tau",
-        "non_negative",
-    )
-    # -- sensors (perfect by default) --------------------------------------------------------
-    altimeter_noise: float = setting(
-        0.0, "m", "sigma of the white noise on the measured altitude", "non_negative"
-    )
-    velocimeter_noise: float = setting(
-        0.0, "m/s", "sigma of the white noise on each measured velocity component", "non_negative"
-    )
-    accelerometer_noise: float = setting(
-        0.0, "m/s^2", "sigma of the white noise on the accelerometer", "non_negative"
-    )
-    sensor_delay: float = setting(
-        0.0,
-        "s",
-        "age of the measurements in the observation (a multiple of dt)",
-        "non_negative",
-        kernel=False,
-    )
     # -- the planar stage ----------------------------------------------------------------------
     pitch_inertia: float = setting(
         2.7e6,
@@ -235,72 +169,10 @@ class PlanarParams:
         kernel=False,
     )
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            kind = f.metadata["kind"]
-            value = getattr(self, f.name)
-            if kind == "dispersion":
-                # Stored as a tuple of (variable, sigma) pairs in SCENARIO_KEYS order: hashable.
-                if value is not None and not isinstance(value, (Mapping, tuple)):
-                    raise ValueError(f"dispersion must be a mapping of sigmas, got {value!r}")
-                given = dict(value) if value is not None else None
-                sigma = validate_dispersion(given, 1.0)
-                object.__setattr__(self, f.name, tuple((k, sigma[k]) for k in SCENARIO_KEYS))
-                continue
-            if kind == "int":
-                if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                    raise ValueError(f"{f.name} must be an integer >= 1, got {value!r}")
-                object.__setattr__(self, f.name, int(value))
-                continue
-            check = f.metadata["check"]
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, numbers.Real)
-                or not math.isfinite(value)
-                or not _CHECKS[check](value)
-            ):
-                raise ValueError(f"{f.name} must be {_CHECK_WORDS[check]}, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-        if self.dry_mass >= self.initial_mass:
-            raise ValueError(
-                f"dry_mass ({self.dry_mass}) must be below initial_mass ({self.initial_mass})"
-            )
-        if self.min_flow > self.max_flow:
-            raise ValueError(
-                f"min_flow ({self.min_flow}) must not exceed max_flow ({self.max_flow})"
-            )
-        cycles = self.sensor_delay / self.dt
-        if abs(cycles - round(cycles)) > 1e-9 * max(1.0, cycles):
-            raise ValueError(
-                f"sensor_delay must be a multiple of dt ({self.dt} s), got {self.sensor_delay!r}"
-            )
-
-    # -- construction ----------------------------------------------------------------------------
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
-
-    @classmethod
-    def from_overrides(cls, overrides: Mapping[str, Any] | None = None) -> PlanarParams:
-        """Defaults with some replaced; an unknown name raises ``ValueError`` naming it."""
-        return cls().replace(**dict(overrides or {}))
-
-    def replace(self, **changes: Any) -> PlanarParams:
-        """A validated copy with some settings changed; unknown names raise ``ValueError``."""
-        known = self.field_names()
-        unknown = sorted(set(changes) - set(known))
-        if unknown:
-            raise ValueError(f"unknown setting(s) {unknown}; known: {sorted(known)}")
-        dispersion = changes.get("dispersion")
-        if isinstance(dispersion, Mapping):  # a partial dict changes only the sigmas it names
-            changes["dispersion"] = {**dict(self.dispersion), **dict(dispersion)}
-        return replace(self, **changes)
-
-    def as_dict(self) -> dict[str, Any]:
-        out = asdict(self)
-        out["dispersion"] = dict(self.dispersion)
-        return out
+    _scenario_keys = SCENARIO_KEYS
+    _validate_dispersion = staticmethod(validate_dispersion)
+    _checks = _CHECKS
+    _check_words = _CHECK_WORDS
 
     @staticmethod
     def slot(name: str) -> int:
@@ -310,19 +182,9 @@ class PlanarParams:
     # -- derived values --------------------------------------------------------------------------
 
     @property
-    def drag_area(self) -> float:
-        """cx * S / 2 [m^2] at the design values."""
-        return 0.5 * self.drag_coefficient * self.reference_area
-
-    @property
     def normal_area(self) -> float:
         """C_N_alpha * S / 2 [m^2/rad] at the design density."""
         return 0.5 * self.normal_force_slope * self.reference_area
-
-    @property
-    def sensor_delay_cycles(self) -> int:
-        """``sensor_delay`` in cycles."""
-        return int(round(self.sensor_delay / self.dt))
 
     @property
     def sensor_noisy(self) -> bool:
@@ -364,20 +226,9 @@ class PlanarParams:
             or sigma["engine_time_constant"] > 0
         )
 
-    @property
-    def sigma(self) -> dict[str, float]:
-        """The effective sigma of each scenario variable: ``dispersion`` times the scale."""
-        return validate_dispersion(dict(self.dispersion), self.dispersion_scale)
-
-    def kernel_vector(self) -> np.ndarray:
-        """The float64 settings vector the compiled kernels read (layout :data:`KERNEL_LAYOUT`)."""
-        values = [float(getattr(self, name)) for name in KERNEL_FIELDS]
-        values += [float(derive(self)) for derive in DERIVED.values()]
-        return np.array(values, dtype=np.float64)
-
 
 #: The settings the kernels read, in their slot order, then values derived from them.
-KERNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(PlanarParams) if f.metadata["kernel"])
+KERNEL_FIELDS: tuple[str, ...] = kernel_fields(PlanarParams)
 _DEG = math.pi / 180.0
 DERIVED: dict[str, Callable[[PlanarParams], float]] = {
     "inv_altitude_scale": lambda p: 1.0 / p.initial_altitude,
@@ -394,6 +245,8 @@ DERIVED: dict[str, Callable[[PlanarParams], float]] = {
     "pitch_rate_noise_rad": lambda p: p.pitch_rate_noise * _DEG,
 }
 KERNEL_LAYOUT: tuple[str, ...] = KERNEL_FIELDS + tuple(DERIVED)
+PlanarParams._kernel_fields = KERNEL_FIELDS
+PlanarParams._derived = DERIVED
 N_CFG = len(KERNEL_LAYOUT)
 
 
