@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from softland_env._jit import HAVE_NUMBA, njit
+from softland_env._jit import HAVE_NUMBA, THREADING_LAYER, njit
 from softland_env.config import TRUNCATION_SIGMAS, complete_truncated
 from softland_env.family import EnvFamily, family_of_params, resolve
 from softland_env.spaces import METADATA, check_render_mode
@@ -48,9 +48,11 @@ READABLE_ATTRIBUTES = (
 )
 
 #: From this many envs on, ``parallel=None`` steps the rows over numba's threads (when numba runs
-#: with more than one thread); below it, the serial kernel. On 2 idle cores the threaded kernel
-#: takes ~0.4x the serial time at N = 4096. The choice is made once, at construction.
-PARALLEL_MIN_ENVS = 1024
+#: with more than one thread); below it, the serial kernel. On TBB a parallel launch costs ~7 us,
+#: and two threads already beat one at N = 256 (1.2-1.3x); on numba's workqueue layer a launch
+#: costs 165-320 us, and threads do not pay below ~16k rows (benchmarks/RESULTS.md). The choice is
+#: made once, at construction.
+PARALLEL_MIN_ENVS = 256 if THREADING_LAYER == "tbb" else 16384
 
 
 def use_parallel(num_envs: int) -> bool:
