@@ -122,11 +122,18 @@ def constants(
     )
 
 
-@njit
-def derivatives(h, vx, v, theta, m, thrust, delta, k):
-    """``(dvx/dt, dv/dt, dq/dt, axial)``: the accelerations [m/s^2, rad/s^2] and the specific
-    force along the axis toward the nose [m/s^2] (what an axial accelerometer reads) at one
-    instant, for ``thrust`` [N] and gimbal ``delta`` [rad]."""
+@njit_inline
+def _sin(a):
+    """``math.sin(a)``, without the call at a zero gimbal angle (sin(+-0) is +-0)."""
+    return a if a == 0.0 else math.sin(a)
+
+
+@njit_inline
+def _derivatives_trig(h, vx, v, theta, m, thrust, delta, sin_delta, k):
+    """:func:`derivatives` with ``sin(delta)`` given (:func:`rk4` computes it once per gimbal
+    angle, not once per stage). With the gimbal at zero, ``sin(theta + delta)`` and
+    ``cos(theta + delta)`` are ``sin(theta) + delta`` and ``cos(theta)`` exactly (signed zeros
+    included), so they are not computed again."""
     rho = air_density(h)
     ux = vx - k[K_WIND_X]
     uz = -v - k[K_WIND_Z]
@@ -139,19 +146,33 @@ def derivatives(h, vx, v, theta, m, thrust, delta, k):
     # aerodynamic force: -cd * u - cn * e (the order keeps the vertical family's bits at theta 0)
     fax = -cd * ux - cn * c
     faz = -cd * uz + cn * s
-    phi = theta + delta
-    fx = thrust * math.sin(phi) + fax
-    fz = thrust * math.cos(phi) + faz
+    if delta == 0.0:
+        sin_phi = s + delta
+        cos_phi = c
+    else:
+        phi = theta + delta
+        sin_phi = math.sin(phi)
+        cos_phi = math.cos(phi)
+    fx = thrust * sin_phi + fax
+    fz = thrust * cos_phi + faz
     ax = fx / m
     a_down = k[K_GRAVITY] - fz / m
     moment = (
         k[K_CP_OFFSET] * (fax * c - faz * s)
-        - k[K_ENGINE_ARM] * thrust * math.sin(delta)
+        - k[K_ENGINE_ARM] * thrust * sin_delta
         + k[K_RCS_MOMENT]
     )
     alpha = moment / k[K_INERTIA]
     axial = (fx * s + fz * c) / m
     return ax, a_down, alpha, axial
+
+
+@njit
+def derivatives(h, vx, v, theta, m, thrust, delta, k):
+    """``(dvx/dt, dv/dt, dq/dt, axial)``: the accelerations [m/s^2, rad/s^2] and the specific
+    force along the axis toward the nose [m/s^2] (what an axial accelerometer reads) at one
+    instant, for ``thrust`` [N] and gimbal ``delta`` [rad]."""
+    return _derivatives_trig(h, vx, v, theta, m, thrust, delta, _sin(delta), k)
 
 
 @njit
@@ -198,6 +219,16 @@ def rk4(x, h, vx, v, theta, q, m, flow, tau, k, delta, rate, command=0.0, lag=0.
     s_ax = 0.0
     s_a = 0.0
     s_al = 0.0
+    # the gimbal angle at the start, the middle and the end, and their sines (once each)
+    delta_half = delta + rate * half
+    delta_end = delta + rate * tau
+    sin_delta = _sin(delta)
+    if rate == 0.0 and delta != 0.0:  # delta + 0 * t is delta (a zero's sign can change)
+        sin_half = sin_delta
+        sin_end = sin_delta
+    else:
+        sin_half = _sin(delta_half)
+        sin_end = _sin(delta_end)
     for stage in range(4):
         if stage == 0:
             c = 0.0
@@ -205,18 +236,21 @@ def rk4(x, h, vx, v, theta, q, m, flow, tau, k, delta, rate, command=0.0, lag=0.
             t_m = m
             t_thrust = thrust
             t_delta = delta
+            t_sin = sin_delta
         elif stage == 3:
             c = tau
             weight = 1.0
             t_m = m_end
             t_thrust = thrust_end
-            t_delta = delta + rate * tau
+            t_delta = delta_end
+            t_sin = sin_end
         else:
             c = half
             weight = 2.0
             t_m = m_half
             t_thrust = thrust_half
-            t_delta = delta + rate * half
+            t_delta = delta_half
+            t_sin = sin_half
         if stage == 0:
             st_h = h
             st_vx = vx
@@ -229,7 +263,9 @@ def rk4(x, h, vx, v, theta, q, m, flow, tau, k, delta, rate, command=0.0, lag=0.
             st_v = v + c * p_a
             st_th = theta + c * p_q
             st_q = q + c * p_al
-        ax, a, al, _f = derivatives(st_h, st_vx, st_v, st_th, t_m, t_thrust, t_delta, k)
+        ax, a, al, _f = _derivatives_trig(
+            st_h, st_vx, st_v, st_th, t_m, t_thrust, t_delta, t_sin, k
+        )
         if stage == 0:
             s_vx = st_vx
             s_v = st_v
@@ -538,6 +574,46 @@ def gust_velocity(eta_u, eta_w, h, intensity):
     return sigma_u * eta_u, sigma_w * eta_w
 
 
+def _held_scales(h_ft: float) -> tuple[float, float, float]:
+    """``(L_u [m], L_w [m], base^0.4)`` at a held altitude [ft], with :func:`dryden`'s
+    operations (the same libm ``pow``): what :func:`gust_update` uses outside the model's range."""
+    base = 0.177 + 0.000823 * h_ft
+    return h_ft / base**1.2 * _FT, h_ft * _FT, base**0.4
+
+
+_FLOOR_LENGTH_U, _FLOOR_LENGTH_W, _FLOOR_ROOT = _held_scales(DRYDEN_FLOOR_FT)
+_CEILING_LENGTH_U, _CEILING_LENGTH_W, _CEILING_ROOT = _held_scales(DRYDEN_CEILING_FT)
+
+
+@njit_inline
+def gust_update(eta_u, eta_w, gust_key, step, h, airspeed, dt, intensity):
+    """:func:`gust_step` then :func:`gust_velocity` at the same altitude, with the same
+    operations (the same results bit for bit) but each Dryden scale computed once: returns
+    ``(eta_u, eta_w, gust_x, gust_z)``, the new normalised state and the gust's air velocity
+    ``(horizontal, up)`` [m/s]."""
+    h_ft = h / _FT
+    if h_ft < DRYDEN_FLOOR_FT:  # the held scales: the same values, computed at import
+        length_u = _FLOOR_LENGTH_U
+        length_w = _FLOOR_LENGTH_W
+        root = _FLOOR_ROOT
+    elif h_ft > DRYDEN_CEILING_FT:
+        length_u = _CEILING_LENGTH_U
+        length_w = _CEILING_LENGTH_W
+        root = _CEILING_ROOT
+    else:
+        base = 0.177 + 0.000823 * h_ft
+        length_u = h_ft / base**1.2 * _FT
+        length_w = h_ft * _FT
+        root = base**0.4
+    speed = airspeed if airspeed > GUST_MIN_AIRSPEED else GUST_MIN_AIRSPEED
+    a_u = math.exp(-speed * dt / length_u)
+    a_w = math.exp(-speed * dt / length_w)
+    eta_u = a_u * eta_u + math.sqrt(1.0 - a_u * a_u) * sensor_normal(gust_key, step, GUST_CHANNEL_U)
+    eta_w = a_w * eta_w + math.sqrt(1.0 - a_w * a_w) * sensor_normal(gust_key, step, GUST_CHANNEL_W)
+    sigma_u = intensity / root
+    return eta_u, eta_w, sigma_u * eta_u, intensity * eta_w
+
+
 @njit
 def gust_key_of(key):
     """The gust key of an episode key (an integer below 2**52, exact as a float)."""
@@ -557,6 +633,7 @@ __all__ = [
     "gust_initial",
     "gust_key_of",
     "gust_step",
+    "gust_update",
     "gust_velocity",
     "locate",
     "njit",

@@ -38,7 +38,7 @@ from softland_env.planar.physics import (
     constants,
     gust_initial,
     gust_key_of,
-    gust_step,
+    gust_update,
     gust_velocity,
     njit,
     njit_inline,
@@ -227,7 +227,7 @@ def episode_values(cfg, scenario):
     )
 
 
-@njit
+@njit_inline
 def _constants(physical, cfg, state, moment):
     return constants(
         physical[P_EXHAUST_VELOCITY],
@@ -243,7 +243,7 @@ def _constants(physical, cfg, state, moment):
     )
 
 
-@njit
+@njit_inline
 def _advance_cycle(state, physical, cfg, flow, k, delta_command):
     """One cycle of the physics, in the vertical family's two ways: without engine dynamics at
     the constant ``flow``; with them (its ``_advance_with_engine``), no thrust up to the onset
@@ -443,20 +443,21 @@ def env_step(state, physical, cfg, action):
     return reward, terminated, truncated
 
 
-@njit
+@njit_inline
 def _advance_gusts(state, physical, cfg):
     """The gusts of the next cycle: one step of the Dryden filters at the stage's new altitude
-    and airspeed (frozen turbulence: the stage flies through it at its airspeed)."""
+    and airspeed (frozen turbulence: the stage flies through it at its airspeed); the
+    :func:`gust_step` and :func:`gust_velocity` of :func:`gust_update`, inlined."""
     ux = state[S_LATERAL_SPEED] - physical[P_WIND] - state[S_GUST_X]
     uz = -state[S_SPEED] - state[S_GUST_Z]
     airspeed = math.sqrt(ux * ux + uz * uz)
     h = state[S_ALTITUDE]
-    eta_u, eta_w = gust_step(
-        state[S_GUST_U], state[S_GUST_W], state[S_GUST_KEY], state[S_STEP], h, airspeed, cfg[C_DT]
-    )
+    eta_u, eta_w, gx, gz = gust_update(
+        state[S_GUST_U], state[S_GUST_W], state[S_GUST_KEY], state[S_STEP], h, airspeed, cfg[C_DT],
+        cfg[C_GUST_INTENSITY],
+    )  # fmt: skip
     state[S_GUST_U] = eta_u
     state[S_GUST_W] = eta_w
-    gx, gz = gust_velocity(eta_u, eta_w, h, cfg[C_GUST_INTENSITY])
     state[S_GUST_X] = gx
     state[S_GUST_Z] = gz
 
@@ -556,7 +557,7 @@ def _write_observation(state, cfg, out, x, h, vx, v, th, q, f):
     out[12] = f * _INV_ACCEL_SCALE
 
 
-@njit
+@njit_inline
 def observe_truth(state, cfg, out):
     """The observation of a state row from its true values (perfect sensors)."""
     _write_observation(
