@@ -41,13 +41,16 @@ import softland_env
 
 ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"
+PLANAR_ENV_ID = "SoftLandingPlanar-v0"
 ACTION_POOL = 64  # pre-sampled actions (or action batches), cycled
 
 # Targets of issue 6 (the CartPole ratio and the harness time raised since: >= 1.0x, <= 5 s).
-TARGET_SINGLE_VS_CARTPOLE = 0.7
+TARGET_SINGLE_VS_CARTPOLE = 1.0  # issue 18
 TARGET_VECTOR_4096_STEPS_S = 10e6
 TARGET_VECTOR_VS_CARTPOLE = 1.0
 TARGET_HARD_VS_V0 = 0.5
+#: SoftLandingPlanar-v0's vector env at N = 4096 against v0's (issue 19).
+TARGET_PLANAR_VS_V0 = 0.3
 TARGET_HARNESS_LQR_100K_S = 5.0
 
 
@@ -318,6 +321,10 @@ def main(argv: list[str] | None = None) -> int:
             runners["hard"] = vector_env_runner(
                 gym.make_vec(HARD_ENV_ID, n, vectorization_mode="vector_entry_point"), total
             )
+            # SoftLandingPlanar-v0 with its default (light) gusts
+            runners["planar"] = vector_env_runner(
+                gym.make_vec(PLANAR_ENV_ID, n, vectorization_mode="vector_entry_point"), total
+            )
         if use_parallel(n):
             # The default (parallel=None) picks the threaded kernel at this N; the serial kernel
             # alone, for comparison.
@@ -385,6 +392,17 @@ def main(argv: list[str] | None = None) -> int:
                 )
             )
             verdict("Hard vector env N=4096 vs v0", rates["hard"] / native, TARGET_HARD_VS_V0)
+        if "planar" in rates:
+            report(
+                Row(
+                    "vector",
+                    f"SoftLandingPlanar native, N={n}",
+                    rates["planar"],
+                    "steps/s",
+                    f"= {rates['planar'] / native:.2f}x SoftLanding-v0",
+                )
+            )
+            verdict("Planar vector env N=4096 vs v0", rates["planar"] / native, TARGET_PLANAR_VS_V0)
         if n == 4096:
             verdict(
                 "vector env N=4096 steps/s", native / 1e6, TARGET_VECTOR_4096_STEPS_S / 1e6, " M"
