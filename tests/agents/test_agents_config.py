@@ -12,7 +12,7 @@ from agents import config as C
 from agents import train as T
 from agents.dataclass_cli import flag
 from agents.evaluation import EVAL_CARRIED_SETTINGS
-from softland_env import ENV_ID
+from softland_env import ENV_ID, ENV_IDS
 from softland_env.params import EnvParams
 
 TINY = {"n_envs": 2, "policy": "MlpPolicy", "n_steps": 64, "batch_size": 64}
@@ -21,7 +21,7 @@ TINY = {"n_envs": 2, "policy": "MlpPolicy", "n_steps": 64, "batch_size": 64}
 def test_hyperparameter_files_are_rl_zoo_format_and_plain_data() -> None:
     for algo in ("ppo", "sac"):
         text = (C.HYPERPARAMS_DIR / f"{algo}.yml").read_text()
-        assert set(yaml.safe_load(text)) == {ENV_ID}
+        assert set(yaml.safe_load(text)) <= set(ENV_IDS) and ENV_ID in yaml.safe_load(text)
         hp = C.load_hyperparams(algo)
         settings = C.split_hyperparams(algo, hp)
         assert settings["n_envs"] >= 1 and settings["n_timesteps"] > 0

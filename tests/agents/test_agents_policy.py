@@ -119,10 +119,12 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
 def test_inference_policy_applies_the_transform_explicitly() -> None:
     model = agents.load("ppo").model
     obs = np.load(REFERENCE)["observations"]
-    raw, _ = model.predict(obs, deterministic=True)
-    for name, fn in (("lit_throttle", lit_throttle), ("stay_lit", stay_lit), (None, None)):
+    sb3, _ = model.predict(obs, deterministic=True)
+    raw, _ = InferencePolicy(model, action_transform=None).predict(obs)  # float64, agents.exact
+    np.testing.assert_allclose(raw, sb3, rtol=0, atol=1e-5)
+    for name, fn in (("lit_throttle", lit_throttle), ("stay_lit", stay_lit)):
         actions, _ = InferencePolicy(model, action_transform=name).predict(obs)
-        np.testing.assert_array_equal(actions, raw if fn is None else fn(obs, raw))
+        np.testing.assert_array_equal(actions, fn(obs, raw))
 
 
 def test_available_lists_shipped_agents() -> None:
