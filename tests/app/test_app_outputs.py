@@ -189,8 +189,13 @@ def test_leaderboard_bytes_do_not_depend_on_the_command_line(tmp_path, capsys):
 def test_leaderboard_entries_come_from_the_registry():
     specs = registry.entries()
     names = [s.name for s in specs]
-    n = len(registry.BASELINE_SPECS)
-    assert names[:n] == [s.name for s in registry.BASELINE_SPECS]
+    vertical = registry.baselines_for("SoftLanding-v0")  # the family's baselines, in order
+    n = len(vertical)
+    assert names[:n] == [s.name for s in vertical]
+    assert "cascade-guidance" not in names  # the planar family's
+    assert [s.name for s in registry.entries(env_id="SoftLandingPlanar-v0")][:1] == [
+        "cascade-guidance"
+    ]
     assert names[:4] == ["open-loop", "lqr", "lqr (no mass scatter)", "guidance"]
     assert "filtered-guidance" in names[:n]
     # the shipped agents, asked of the agents package: by name in their own env, else name@env

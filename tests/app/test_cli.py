@@ -104,5 +104,11 @@ def test_leaderboard_end_to_end(tmp_path, capsys):
     assert "two-phase-filtered-guidance: fuel" in hard
     assert (tmp_path / "frontier_hard.png").stat().st_size
     rows = (tmp_path / "leaderboard.csv").read_text().splitlines()
-    n_policies = len([r for r in rows[1:] if r.startswith("SoftLanding-v0,")]) // 3
-    assert n_policies >= 4 and len(rows) == 1 + 2 * n_policies * 3
+    per_env = {
+        env: len([r for r in rows[1:] if r.startswith(f"{env},")]) // 3
+        for env in ("SoftLanding-v0", "SoftLandingHard-v0", "SoftLandingPlanar-v0")
+    }
+    assert per_env["SoftLanding-v0"] >= 4 and per_env["SoftLandingPlanar-v0"] >= 1
+    assert per_env["SoftLandingHard-v0"] == per_env["SoftLanding-v0"]
+    assert len(rows) == 1 + 3 * sum(per_env.values())
+    assert "## SoftLandingPlanar-v0" in md and "| 1 | cascade-guidance |" in md
