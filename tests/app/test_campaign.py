@@ -201,6 +201,20 @@ def test_campaign_of_another_family():
     assert "n_over_2" not in out.summary  # the vertical family's thresholds only
 
 
+def test_campaign_of_the_planar_env():
+    """SoftLandingPlanar-v0 through a campaign (the policy by name, gusts keyed per episode by the
+    noise seed): the harness's summary on the same scenarios, per-criterion rates included."""
+    n = 120
+    out = run_campaign("cascade-guidance", "SoftLandingPlanar-v0", n, shard_size=BLOCK_SIZE)
+    scenarios = campaign_scenarios(0, n, env_id="SoftLandingPlanar-v0")
+    from softland.registry import make_policy
+
+    policy = make_policy("cascade-guidance", env_id="SoftLandingPlanar-v0")
+    one = evaluate(policy, scenarios, env_id="SoftLandingPlanar-v0")
+    assert {"p_on_pad", "p_soft_lateral", "miss_distance_mean"} <= set(out.summary)
+    _assert_harness_summary(out.summary, one.summary)
+
+
 # -- on a local Ray cluster ------------------------------------------------------------------------
 
 
