@@ -316,7 +316,7 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
     scales = tuple(args.scales)
     sections = {}
     for env_id in args.env:
-        sections[env_id] = run_leaderboard(
+        ranked = run_leaderboard(
             episodes=args.episodes,
             scales=scales,
             extra_paths=args.policy,
@@ -324,6 +324,12 @@ def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
             progress=not args.no_progress,
             env_id=env_id,
         )
+        if not ranked:  # a registered env no baseline, agent or --policy flies: no section
+            print(f"softland leaderboard: no policy for {env_id}; left out", file=sys.stderr)
+            continue
+        sections[env_id] = ranked
+    if not sections:
+        raise UserError("no policy to rank in any of the envs asked for")
     from baselines import frontier_policies
     from softland.leaderboard import guidance_frontier
 

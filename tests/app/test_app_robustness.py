@@ -321,3 +321,31 @@ def test_crash_mid_write_keeps_the_previous_leaderboard(
     assert sorted(p.name for p in out.iterdir()) == sorted(LEADERBOARD_FILES), "temp file left"
     # the files written before the crash were replaced whole
     assert "| 1 | fake |" in (out / "leaderboard.md").read_text()
+
+
+def test_an_env_without_policies_is_left_out_of_the_leaderboard(tmp_path, capsys):
+    import toy_family  # registers ToyDescent-v0: no baseline or agent flies it
+
+    out = tmp_path / "out"
+    code = main(
+        [
+            "leaderboard",
+            "--env",
+            toy_family.TOY_ID,
+            "--env",
+            "SoftLandingPlanar-v0",
+            "--episodes",
+            "10",
+            "--scales",
+            "1",
+            "--no-agents",
+            "--no-progress",
+            "--output-dir",
+            str(out),
+        ]
+    )
+    assert code == 0
+    assert "no policy for ToyDescent-v0" in capsys.readouterr().err
+    assert "## ToyDescent-v0" not in (out / "leaderboard.md").read_text()
+    assert not list(out.glob("*toydescent*"))
+    assert main(["leaderboard", "--env", toy_family.TOY_ID, "--output-dir", str(out)]) == 2
