@@ -98,7 +98,7 @@ def check_scenario_array(scenarios: np.ndarray) -> np.ndarray:
 
 
 def _renderer(params: PlanarParams, human: bool) -> Any:
-    from softland_env.render_planar import PlanarRenderer
+    from softland_env.planar.render import PlanarRenderer
 
     return PlanarRenderer(params, human=human, slots=STATE_SLOTS, wind_index=tr.P_WIND)
 

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("pygame")
 
-from softland_env.render_planar import HEIGHT, WIDTH, PlanarRenderer, camera
+from softland_env.planar.render import HEIGHT, WIDTH, PlanarRenderer, camera
 
 SLOTS = {
     "x": 0,
