@@ -59,11 +59,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from baselines.common import air_density, check_tuning, flow_to_action, two_phase_flow
+from baselines.common import (
+    BaselinePolicy,
+    air_density,
+    check_tuning,
+    flow_to_action,
+    two_phase_flow,
+)
 from baselines.guidance import DEFAULT_IGNITION_MARGIN, TWO_PHASE_SWITCH_MARGIN
 from softland_env.planar.params import PlanarParams
 from softland_env.planar.transition import (
@@ -168,7 +173,7 @@ M_S2 = 9  # and of k_w^2
 M_WIND = 10  # estimated horizontal air velocity [m/s]
 
 
-class CascadeGuidancePolicy:
+class CascadeGuidancePolicy(BaselinePolicy):
     """The cascade guidance (see the module docstring), with SB3's ``predict`` over batches:
     the per-episode memory travels as the recurrent ``state``."""
 
@@ -206,30 +211,8 @@ class CascadeGuidancePolicy:
         mem[:, M_KAPPA_MASS] = s.initial_mass
         return mem
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None, :]
-        n = obs.shape[0]
-        memory = state
-        if memory is None or np.shape(memory)[0] != n:
-            memory = self.initial_memory(n)
-        elif episode_start is not None and np.any(episode_start):
-            memory = np.array(memory, dtype=np.float64, copy=True)
-            memory[np.asarray(episode_start, dtype=bool)] = self.initial_memory(1)[0]
-        actions = self.act(decode_planar(obs, self.stage), memory).astype(np.float32)
-        return (actions[0] if single else actions), memory
-
-    def __call__(self, observation: np.ndarray) -> np.ndarray:
-        """One observation to one action (stateless use; see :meth:`predict`)."""
-        return self.predict(observation)[0]
+    def measurements(self, obs: np.ndarray) -> PlanarMeasurements:
+        return decode_planar(obs, self.stage)
 
     # -- the law ---------------------------------------------------------------------------------
 

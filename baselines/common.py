@@ -110,8 +110,13 @@ class BaselinePolicy:
     def initial_memory(self, n: int) -> np.ndarray:
         return np.zeros((n, self.memory_size))
 
-    def act(self, m: Measurements, memory: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def act(self, m: Any, memory: np.ndarray) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
+
+    def measurements(self, obs: np.ndarray) -> Any:
+        """The observation rows decoded into what :meth:`act` reads (the vertical family's
+        :class:`Measurements`; another family's baseline decodes its own observation)."""
+        return decode(obs, self.stage)
 
     def predict(
         self,
@@ -131,7 +136,7 @@ class BaselinePolicy:
         elif episode_start is not None and np.any(episode_start):
             memory = np.array(memory, dtype=np.float64, copy=True)
             memory[np.asarray(episode_start, dtype=bool)] = self.initial_memory(1)[0]
-        actions = self.act(decode(obs, self.stage), memory).astype(np.float32).reshape(n, 1)
+        actions = self.act(self.measurements(obs), memory).astype(np.float32).reshape(n, -1)
         return (actions[0] if single else actions), memory
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:

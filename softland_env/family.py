@@ -159,6 +159,16 @@ class EnvFamily:
         return {key: float(row[k]) for k, key in enumerate(self.scenario_keys)}
 
 
+def named_slots(module: Any, prefix: str) -> dict[str, int]:
+    """A module's integer constants ``PREFIX_NAME = index`` as ``{"name": index}`` (a family's
+    state slots ``S_*``, observation slots ``O_*``)."""
+    return {
+        name[len(prefix) :].lower(): value
+        for name, value in vars(module).items()
+        if name.startswith(prefix) and isinstance(value, int) and not isinstance(value, bool)
+    }
+
+
 # -- the families and their ids -------------------------------------------------------------------
 
 FAMILIES: dict[str, EnvFamily] = {}
@@ -249,6 +259,7 @@ __all__ = [
     "env_params",
     "family_of_id",
     "family_of_params",
+    "named_slots",
     "register_family",
     "resolve",
 ]

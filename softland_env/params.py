@@ -94,6 +94,32 @@ class StageSettings(Settings):
         kernel=False,
     )
 
+    @property
+    def sensor_noisy(self) -> bool:
+        """Whether any sensor has noise."""
+        return (self.altimeter_noise + self.velocimeter_noise + self.accelerometer_noise) > 0
+
+    @property
+    def noisy(self) -> bool:
+        """Whether each episode draws a key for its counter-based noise (after its scenario)."""
+        return self.sensor_noisy
+
+    @property
+    def measured(self) -> bool:
+        """Whether the observation differs from the truth (noisy or late sensors)."""
+        return self.sensor_noisy or self.sensor_delay_cycles > 0
+
+    @property
+    def engine_dynamics(self) -> bool:
+        """Whether the engine can have an ignition delay or a lag in some episode."""
+        sigma = self.sigma
+        return (
+            self.ignition_delay > 0
+            or self.engine_time_constant > 0
+            or sigma["ignition_delay"] > 0
+            or sigma["engine_time_constant"] > 0
+        )
+
 
 @dataclass(frozen=True)
 class EnvParams(StageSettings):
@@ -122,27 +148,6 @@ class EnvParams(StageSettings):
 
     _scenario_keys = SCENARIO_KEYS
     _validate_dispersion = staticmethod(validate_dispersion)
-
-    @property
-    def noisy(self) -> bool:
-        """Whether any sensor has noise (each episode then draws a noise key)."""
-        return (self.altimeter_noise + self.velocimeter_noise + self.accelerometer_noise) > 0
-
-    @property
-    def measured(self) -> bool:
-        """Whether the observation differs from the truth (noisy or late sensors)."""
-        return self.noisy or self.sensor_delay_cycles > 0
-
-    @property
-    def engine_dynamics(self) -> bool:
-        """Whether the engine can have an ignition delay or a lag in some episode."""
-        sigma = self.sigma
-        return (
-            self.ignition_delay > 0
-            or self.engine_time_constant > 0
-            or sigma["ignition_delay"] > 0
-            or sigma["engine_time_constant"] > 0
-        )
 
 
 #: The settings the kernels read, in their slot order, then values derived from them.

@@ -15,7 +15,13 @@ import numpy as np
 from softland_env import transition as tr
 from softland_env.config import SCENARIO_KEYS, as_scenario_array, validate_scenario
 from softland_env.env import LandingEnv
-from softland_env.family import EnvFamily, RecordColumn, SummaryStat, register_family
+from softland_env.family import (
+    EnvFamily,
+    RecordColumn,
+    SummaryStat,
+    named_slots,
+    register_family,
+)
 from softland_env.params import HARD_PARAMS, EnvParams
 from softland_env.spaces import action_space, observation_space
 from softland_env.vector import LandingVectorEnv
@@ -24,18 +30,10 @@ ENV_ID = "SoftLanding-v0"
 HARD_ENV_ID = "SoftLandingHard-v0"
 
 #: Named slots of a state row (the ``S_*`` constants of :mod:`softland_env.transition`).
-STATE_SLOTS: dict[str, int] = {
-    name[2:].lower(): value
-    for name, value in vars(tr).items()
-    if name.startswith("S_") and isinstance(value, int)
-}
+STATE_SLOTS: dict[str, int] = named_slots(tr, "S_")
 
 #: Named slots of an observation (the ``O_*`` constants of :mod:`softland_env.transition`).
-OBSERVATION_SLOTS: dict[str, int] = {
-    name[2:].lower(): value
-    for name, value in vars(tr).items()
-    if name.startswith("O_") and isinstance(value, int)
-}
+OBSERVATION_SLOTS: dict[str, int] = named_slots(tr, "O_")
 
 #: The end-of-episode records: floats (from state slots), then flags.
 RECORD_COLUMNS = (

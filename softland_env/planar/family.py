@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from softland_env.env import LandingEnv
-from softland_env.family import EnvFamily, RecordColumn, register_family
+from softland_env.family import EnvFamily, RecordColumn, named_slots, register_family
 from softland_env.planar import transition as tr
 from softland_env.planar.params import PlanarParams
 from softland_env.planar.records import CRITERIA, RECORD_BOOL_KEYS, RECORD_FLOAT_KEYS, record_blocks
@@ -30,11 +30,7 @@ from softland_env.vector import LandingVectorEnv
 
 PLANAR_ENV_ID = "SoftLandingPlanar-v0"
 
-STATE_SLOTS: dict[str, int] = {
-    name[2:].lower(): value
-    for name, value in vars(tr).items()
-    if name.startswith("S_") and isinstance(value, int)
-}
+STATE_SLOTS: dict[str, int] = named_slots(tr, "S_")
 OBSERVATION_SLOTS: dict[str, int] = {
     "x": 0,
     "altitude": 1,

@@ -210,22 +210,6 @@ class PlanarParams(StageSettings):
         it, so one key per episode serves both)."""
         return self.sensor_noisy or self.gusty
 
-    @property
-    def measured(self) -> bool:
-        """Whether the observation differs from the truth (noisy or late sensors)."""
-        return self.sensor_noisy or self.sensor_delay_cycles > 0
-
-    @property
-    def engine_dynamics(self) -> bool:
-        """Whether the engine can have an ignition delay or a lag in some episode."""
-        sigma = self.sigma
-        return (
-            self.ignition_delay > 0
-            or self.engine_time_constant > 0
-            or sigma["ignition_delay"] > 0
-            or sigma["engine_time_constant"] > 0
-        )
-
 
 #: The settings the kernels read, in their slot order, then values derived from them.
 KERNEL_FIELDS: tuple[str, ...] = kernel_fields(PlanarParams)
