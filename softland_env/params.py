@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from softland_env.config import SCENARIO_KEYS, validate_dispersion
-from softland_env.settings import Settings, kernel_fields, setting
+from softland_env.settings import Settings, kernel_fields, kernel_layout, setting, slot_in
 
 
 @dataclass(frozen=True)
@@ -153,7 +153,8 @@ class EnvParams(StageSettings):
 #: The settings the kernels read, in their slot order, then values derived from them.
 KERNEL_FIELDS: tuple[str, ...] = kernel_fields(EnvParams)
 # Reciprocals: multiplications were cheaper than divisions in the observation (a third of a row).
-DERIVED: dict[str, Callable[[EnvParams], float]] = {
+#: Values derived from the stage's settings that every family's kernels read.
+STAGE_DERIVED: dict[str, Callable[[Any], float]] = {
     "inv_altitude_scale": lambda p: 1.0 / p.initial_altitude,
     "inv_max_flow": lambda p: 1.0 / p.max_flow,
     "inv_max_ignitions": lambda p: 1.0 / p.max_ignitions,
@@ -162,18 +163,14 @@ DERIVED: dict[str, Callable[[EnvParams], float]] = {
     "measured": lambda p: float(p.measured),
     "engine_dynamics": lambda p: float(p.engine_dynamics),
 }
-KERNEL_LAYOUT: tuple[str, ...] = KERNEL_FIELDS + tuple(DERIVED)
-EnvParams._kernel_fields = KERNEL_FIELDS
-EnvParams._derived = DERIVED
+DERIVED: dict[str, Callable[[Any], float]] = STAGE_DERIVED
+KERNEL_LAYOUT: tuple[str, ...] = kernel_layout(EnvParams, DERIVED)
 N_CFG = len(KERNEL_LAYOUT)
 
 
 def slot(name: str) -> int:
     """Index of a setting (or derived value) in :meth:`EnvParams.kernel_vector`."""
-    try:
-        return KERNEL_LAYOUT.index(name)
-    except ValueError:
-        raise KeyError(f"{name!r} is not read by the kernels; layout: {KERNEL_LAYOUT}") from None
+    return slot_in(KERNEL_LAYOUT, name)
 
 
 #: SoftLandingHard-v0's settings: the study's stage with an engine that starts late and lags, and

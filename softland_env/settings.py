@@ -161,4 +161,28 @@ def kernel_fields(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls) if f.metadata["kernel"])
 
 
-__all__ = ["CHECKS", "CHECK_WORDS", "Settings", "kernel_fields", "setting"]
+def kernel_layout(cls: Any, derived: dict[str, Callable[[Any], float]]) -> tuple[str, ...]:
+    """Give a settings class its kernel vector (the kernel fields, then ``derived``'s values)
+    and return the layout: one name per slot."""
+    cls._kernel_fields = kernel_fields(cls)
+    cls._derived = dict(derived)
+    return cls._kernel_fields + tuple(derived)
+
+
+def slot_in(layout: tuple[str, ...], name: str) -> int:
+    """Index of a setting (or derived value) in a kernel vector of ``layout``."""
+    try:
+        return layout.index(name)
+    except ValueError:
+        raise KeyError(f"{name!r} is not read by the kernels; layout: {layout}") from None
+
+
+__all__ = [
+    "CHECKS",
+    "CHECK_WORDS",
+    "Settings",
+    "kernel_fields",
+    "kernel_layout",
+    "setting",
+    "slot_in",
+]

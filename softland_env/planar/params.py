@@ -15,15 +15,15 @@ start of the leg (the vertical family's figures).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from softland_env.params import StageSettings
+from softland_env.params import STAGE_DERIVED, StageSettings
 from softland_env.planar.scenario import SCENARIO_KEYS, validate_dispersion
 from softland_env.settings import CHECK_WORDS as _VERTICAL_CHECK_WORDS
 from softland_env.settings import CHECKS as _VERTICAL_CHECKS
-from softland_env.settings import kernel_fields, setting
+from softland_env.settings import kernel_fields, kernel_layout, setting, slot_in
 
 _CHECKS: dict[str, Callable[[Any], bool]] = {
     **_VERTICAL_CHECKS,
@@ -214,48 +214,21 @@ class PlanarParams(StageSettings):
 #: The settings the kernels read, in their slot order, then values derived from them.
 KERNEL_FIELDS: tuple[str, ...] = kernel_fields(PlanarParams)
 _DEG = math.pi / 180.0
-DERIVED: dict[str, Callable[[PlanarParams], float]] = {
-    "inv_altitude_scale": lambda p: 1.0 / p.initial_altitude,
-    "inv_max_flow": lambda p: 1.0 / p.max_flow,
-    "inv_max_ignitions": lambda p: 1.0 / p.max_ignitions,
-    "drag_area": lambda p: p.drag_area,
+DERIVED: dict[str, Callable[[Any], float]] = {
+    **STAGE_DERIVED,
     "normal_area": lambda p: p.normal_area,
-    "sensor_delay_cycles": lambda p: p.sensor_delay_cycles,
-    "measured": lambda p: float(p.measured),
-    "engine_dynamics": lambda p: float(p.engine_dynamics),
     "gimbal_limit_rad": lambda p: p.gimbal_limit * _DEG,
     "gimbal_rate_rad": lambda p: p.gimbal_rate_limit * _DEG,
     "attitude_noise_rad": lambda p: p.attitude_noise * _DEG,
     "pitch_rate_noise_rad": lambda p: p.pitch_rate_noise * _DEG,
 }
-KERNEL_LAYOUT: tuple[str, ...] = KERNEL_FIELDS + tuple(DERIVED)
-PlanarParams._kernel_fields = KERNEL_FIELDS
-PlanarParams._derived = DERIVED
+KERNEL_LAYOUT: tuple[str, ...] = kernel_layout(PlanarParams, DERIVED)
 N_CFG = len(KERNEL_LAYOUT)
 
 
 def slot(name: str) -> int:
     """Index of a setting (or derived value) in :meth:`PlanarParams.kernel_vector`."""
-    try:
-        return KERNEL_LAYOUT.index(name)
-    except ValueError:
-        raise KeyError(f"{name!r} is not read by the kernels; layout: {KERNEL_LAYOUT}") from None
-
-
-def make_params(
-    params: PlanarParams | Mapping[str, Any] | None = None, **settings: Any
-) -> PlanarParams:
-    """A :class:`PlanarParams` from one, from a mapping or keyword settings, or both."""
-    if params is not None and not isinstance(params, PlanarParams):
-        if isinstance(params, Mapping):
-            settings = {**dict(params), **settings}
-            params = None
-        else:
-            raise ValueError(
-                f"params must be a PlanarParams or a mapping, got {type(params).__name__}"
-            )
-    base = params or PlanarParams()
-    return base.replace(**settings) if settings else base
+    return slot_in(KERNEL_LAYOUT, name)
 
 
 __all__ = [
@@ -265,6 +238,5 @@ __all__ = [
     "N_CFG",
     "PlanarParams",
     "STAGE_LENGTH",
-    "make_params",
     "slot",
 ]
