@@ -59,7 +59,7 @@ class JaxPPOArgs:
     """Every argument of a JAX PPO run (``softland train --backend jax --help`` lists them)."""
 
     env: str = arg("SoftLanding-v0", "env id (SoftLanding-v0 or SoftLandingHard-v0)")
-    total_steps: int = arg(2_000_000, "env steps per seed")
+    total_steps: int = arg(3_500_000, "env steps per seed")
     n_envs: int = arg(64, "envs per seed")
     n_steps: int = arg(128, "steps per env per rollout (batch: n_envs * n_steps)")
     n_epochs: int = arg(10, "passes over each batch (the SB3 recipe's 10)")
@@ -68,7 +68,7 @@ class JaxPPOArgs:
     gamma: float = arg(0.999, "discount")
     gae_lambda: float = arg(0.95, "GAE's lambda")
     clip_range: float = arg(0.2, "PPO's ratio clip")
-    ent_coef: float = arg(0.0, "entropy bonus")
+    ent_coef: float = arg(0.01, "entropy bonus (keeps a seed from ceasing to light)")
     vf_coef: float = arg(0.5, "weight of the value loss")
     max_grad_norm: float = arg(0.5, "global-norm gradient clip")
     hidden: int = arg(64, "units per hidden layer (two layers, actor and critic apart)")
@@ -84,7 +84,7 @@ class JaxPPOArgs:
     frame_stack: int = arg(0, "observations side by side (0: auto, 1 on v0 and 8 on Hard)")
     normalize_obs: bool = arg(False, "running observation normalisation (VecNormalize's)")
     normalize_reward: bool = arg(False, "reward scaling by the running return's std")
-    dispersion_scale: float = arg(2.0, "training env: factor on the study's dispersion")
+    dispersion_scale: float = arg(3.0, "training env: factor on the study's dispersion")
     fuel_penalty: float = arg(0.01, "training env: reward per kg of fuel")
     bonus_speed_scale: float = arg(6.0, "training env: decay [m/s] of the landing bonus")
     shaping_weight: float = arg(0.1, "training env: weight of the potential-based shaping")
@@ -366,6 +366,18 @@ def make_evaluate(
 # -- 6. the training program of one seed -----------------------------------------------------------
 
 
+def _lane_params(cfg: JaxPPOArgs, env_params):
+    """``lane_params(env_params, hp)``: the training env's params with a lane's shaping weight
+    and dispersion (the sigmas are the settings', scaled by the lane's factor over cfg's)."""
+
+    def lane_params(params, hp):
+        ratio = hp["dispersion_scale"] / cfg.dispersion_scale
+        sigma = type(params.sigma)(s * ratio for s in params.sigma)
+        return dataclasses.replace(params, shaping_weight=hp["shaping_weight"], sigma=sigma)
+
+    return lane_params
+
+
 def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.ndarray], slots):
     """``train(key, hp) -> outputs`` for one seed, pure: jit it, or vmap it over seeds first."""
     jax = _jax()
@@ -391,6 +403,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     evaluate = make_evaluate(env, eval_params, eval_sets, cfg, slots, max_steps)
     lo = list(eval_sets).index(min(eval_sets))
     v_reset = jax.vmap(env.reset, in_axes=(0, None))
+    lane_params = _lane_params(cfg, env_params)
     v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
     def lr_schedule(count):
@@ -401,7 +414,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
         optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr_schedule, eps=1e-5)
     )
 
-    def loss_fn(net, batch):
+    def loss_fn(net, batch, ent_coef):
         mean, log_std, value = network(net, batch["x"])
         logp = _log_prob(mean, log_std, batch["a"])
         ratio = jnp.exp(logp - batch["logp"])
@@ -412,13 +425,13 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
         ).mean()
         v_loss = jnp.mean((batch["ret"] - value) ** 2)  # SB3's: mse, times vf_coef
         entropy = jnp.sum(log_std + 0.5 * math.log(2 * math.pi * math.e))
-        loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * entropy
+        loss = pg + cfg.vf_coef * v_loss - ent_coef * entropy
         return loss, (pg, v_loss, entropy)
 
     def init(key, hp):
         """A seed's start: ``(runner, best)``. ``hp``: the settings an ablation varies per lane
         (:func:`lane_settings`)."""
-        params = dataclasses.replace(env_params, shaping_weight=hp["shaping_weight"])
+        params = lane_params(env_params, hp)
         key, k_net, k_env = jax.random.split(key, 3)
         net = init_network(k_net, n_in, cfg.hidden, n_act, cfg.log_std_init, hp["bias"])
         opt = tx.init(net)
@@ -451,7 +464,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     def advance(carry, hp, periods):
         """``carry`` = (runner, best) through the evaluation periods ``periods`` (their indices):
         ``eval_every`` updates, then a validation, each; returns the carry and the curve."""
-        params = dataclasses.replace(env_params, shaping_weight=hp["shaping_weight"])
+        params = lane_params(env_params, hp)
 
         def env_step(r, _):
             key, k_a, k_s = jax.random.split(r["key"], 3)
@@ -526,7 +539,9 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
 
                 def step(carry, mb):
                     net, opt = carry
-                    (_, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(net, mb)
+                    (_, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(
+                        net, mb, hp["ent_coef"]
+                    )
                     upd, opt = tx.update(grads, opt, net)
                     return (optax.apply_updates(net, upd), opt), aux
 
@@ -601,9 +616,6 @@ def env_slots(env_id: str) -> dict[str, Any]:
 def build(cfg: JaxPPOArgs):
     """The compiled-to-be program of many seeds: ``(jit(vmap(train)), eval_scales)``; it takes
     ``(keys, hp)``, one row of each per seed (:func:`lane_settings`)."""
-    jax = _jax()
-    # the twin computes in JAX's default float: float64 (its parity contract) with x64 on
-    jax.config.update("jax_enable_x64", not cfg.float32_env)
     env, params = make_env(cfg.env, cfg.env_settings())
     _, eval_params = make_env(cfg.env)  # scored on the env's own settings, as the harness does
     sets = validation_scenarios(cfg.env, cfg.eval_episodes)
@@ -614,21 +626,27 @@ def build(cfg: JaxPPOArgs):
 
 def lane_settings(cfg: JaxPPOArgs, n: int, **per_lane: Sequence[Any]) -> dict[str, np.ndarray]:
     """The settings each of ``n`` lanes runs with: ``cfg``'s, or ``per_lane`` lists (keys
-    ``transform`` (names), ``bias``, ``shaping_weight``, ``normalize_obs``) for an ablation."""
+    ``transform`` (names), ``bias``, ``shaping_weight``, ``normalize_obs``, ``ent_coef``,
+    ``dispersion_scale``) for an ablation."""
     base = {
         "transform": cfg.action_transform,
         "bias": cfg.initial_action_bias,
         "shaping_weight": cfg.shaping_weight,
         "normalize_obs": cfg.normalize_obs,
+        "ent_coef": cfg.ent_coef,
+        "dispersion_scale": cfg.dispersion_scale,
     }
     out = {}
     for key, value in base.items():
         values = list(per_lane.get(key, [value] * n))
         if key == "transform":
             values = [TRANSFORM_CODES[v] for v in values]
-        dtype = {"transform": np.int32, "normalize_obs": np.bool_, "bias": np.float32}.get(
-            key, np.float64
-        )
+        dtype = {
+            "transform": np.int32,
+            "normalize_obs": np.bool_,
+            "bias": np.float32,
+            "ent_coef": np.float32,
+        }.get(key, np.float64)
         out[key] = np.asarray(values, dtype=dtype)
     if out["normalize_obs"].any() != cfg.normalize_obs:  # the export reads the cfg's flag
         raise ValueError("lanes with observation normalisation need cfg.normalize_obs")
@@ -646,7 +664,17 @@ def run(
     numpy outputs, the compile and run wall times. ``chunk`` > 0: the same program called on
     ``chunk`` evaluation periods at a time (``jit(vmap(advance))``, compiled once), so that
     ``on_chunk(periods_done, outputs_so_far, wall_s)`` can report and save between calls (and
-    stop the run early by returning True)."""
+    stop the run early by returning True).
+
+    The program is traced, compiled and run in JAX's float64 mode (the twin's parity contract)
+    unless ``cfg.float32_env``, set for this call only: the process's JAX setting is left as it
+    was."""
+    jax = _jax()
+    with jax.enable_x64(not cfg.float32_env):
+        return _run(cfg, seeds, hp, chunk, on_chunk)
+
+
+def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     jax = _jax()
     import jax.numpy as jnp
 
@@ -831,6 +859,8 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "stay_lit instead of lit_throttle": {"transform": "stay_lit"},
     "no engine-off start (bias 0)": {"bias": 0.0},
     "no shaping (weight 0)": {"shaping_weight": 0.0},
+    "no entropy bonus (0)": {"ent_coef": 0.0},
+    "2x dispersion instead of 3x": {"dispersion_scale": 2.0},
 }
 
 

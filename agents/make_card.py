@@ -406,9 +406,12 @@ def front_matter(card: Mapping[str, Any]) -> str:
                 "verified": False,
             }
         )
+    # an agent trained on the JAX twin is a numpy policy (agents.npz_policy), not an SB3 zip
+    jax_trained = str(card.get("file", "")).endswith(".npz")
+    library = "jax" if jax_trained else "stable-baselines3"
     meta = {
-        "library_name": "stable-baselines3",
-        "tags": [env, *HF_TAGS],
+        "library_name": library,
+        "tags": [env, *HF_TAGS[:-1], library],
         "model-index": [
             {
                 "name": card["algo"].upper(),
@@ -607,10 +610,11 @@ def card_body(card: Mapping[str, Any]) -> str:
     if card.get("seeds"):
         sd = card["seeds"]
         ev = sd["evaluation"]
+        saved = "policy.npz" if str(card.get("file", "")).endswith(".npz") else "best_model.zip"
         parts += [
             f"## Over {len(sd['seeds'])} seeds ({', '.join(map(str, sd['seeds']))})",
             "",
-            f"Each seed's `best_model.zip` on {ev['episodes_per_scale']} VALIDATION scenarios "
+            f"Each seed's `{saved}` on {ev['episodes_per_scale']} VALIDATION scenarios "
             f"per scale. Shipped: seed {sd['shipped_seed']}, {sd['why']}. {sd['method']}. "
             f"Backend {sd['backend']}"
             + (f", {sd['workers']} workers" if sd.get("workers") else "")

@@ -547,9 +547,11 @@ def ship(report: Mapping[str, Any], name: str, stem: str | None = None) -> dict[
             "alone (agents.npz_policy: the actor's arrays, float64 arithmetic). What makes it "
             f"learn: the {args['action_transform']} action transform, the engine off at the "
             "start (initial mean -1 on the engine command) and the env's potential-based "
-            "shaping, on the SB3 recipe's training env (2x dispersion, fuel_penalty 0.01, "
-            "bonus_speed_scale 6). Model selection on VALIDATION scenarios only; the test set "
-            "is scored here, once."
+            f"shaping (weight {args['shaping_weight']}), on a training env of "
+            f"{args['dispersion_scale']}x the study's dispersion, fuel_penalty "
+            f"{args['fuel_penalty']} per kg and bonus_speed_scale {args['bonus_speed_scale']} "
+            f"m/s; entropy coefficient {args['ent_coef']}. Model selection on VALIDATION "
+            "scenarios only; the test set is scored here, once."
         ),
     }
     (PRETRAINED_DIR / f"{stem}.json").write_text(json.dumps(strict_json(card), indent=2) + "\n")

@@ -1,6 +1,7 @@
 """What the JAX twins share: the float type, the helpers of ``jnp.where`` branches, the
 counter-based generator of the numba ``sensor_normal`` (32-bit integer arithmetic in ``uint32``,
-the same integers bit for bit), the draws a reset makes from a JAX key, and gymnax's box space.
+the same integers bit for bit), the draws a reset makes from a JAX key, gymnax's box space,
+and the gymnax ``Environment`` both twins subclass.
 
 :mod:`softland_env.jax.vertical` and :mod:`softland_env.jax.planar` import them from here, as the
 numba planar kernels import the vertical family's ``sensor_normal``.
@@ -9,6 +10,7 @@ numba planar kernels import the vertical family's ``sensor_normal``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
@@ -150,3 +152,134 @@ class Box:
     def contains(self, x: Any) -> Any:
         x = jnp.asarray(x)
         return jnp.all((x >= jnp.asarray(self.low)) & (x <= jnp.asarray(self.high)))
+
+
+class Environment:
+    """gymnax's ``Environment`` for a family's twin: the jitted ``reset``/``step`` (with gymnax's
+    auto-reset), ``reset_env``, ``step_env``, ``reset_scenario``, ``get_obs``, ``is_terminal`` and
+    ``discount``, written once from what the subclass declares:
+
+    - ``params_type``: its ``EnvParams`` (``from_settings(settings)``);
+    - ``transition(state, params, action)`` -> ``(state, reward, terminated, truncated)``, the
+      family's ``env_step``; ``observe(state, params)``; ``initial_state(scenario, noise_key,
+      params)``; ``sample_scenario(key, params)``; ``scenario_array(scenario)``, as static
+      methods;
+    - ``action_of(action)``: the action in the shape ``transition`` takes;
+    - ``episode_info(state, params, terminated)``: the step's episode record for ``info``.
+    """
+
+    params_type: Any
+    transition: Any
+    observe: Any
+    initial_state: Any
+    sample_scenario: Any
+    scenario_array: Any
+
+    def __init__(self, settings: Any, env_id: str):
+        self.settings = settings
+        self.env_id = env_id
+        self._default_params = self.params_type.from_settings(settings)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.env_id!r})"
+
+    @property
+    def default_params(self) -> Any:
+        return self._default_params
+
+    @property
+    def name(self) -> str:
+        return self.env_id
+
+    def action_of(self, action: Any) -> Any:
+        raise NotImplementedError
+
+    def episode_info(self, state: Any, params: Any, terminated: Any) -> dict[str, Any]:
+        raise NotImplementedError
+
+    # -- gymnax's functions ----------------------------------------------------------------------
+
+    @functools.partial(jax.jit, static_argnums=(0,))
+    def step(
+        self, key: Any, state: Any, action: Any, params: Any = None
+    ) -> tuple[Array, Any, Array, Array, dict[str, Any]]:
+        """One cycle, and a new episode where this one ended (gymnax's auto-reset)."""
+        if params is None:
+            params = self.default_params
+        # step_env draws nothing, so the reset takes the key as it is (gymnax splits it first)
+        obs_step, state_step, reward, done, info = self.step_env(key, state, action, params)
+        obs_reset, state_reset = self.reset_env(key, params)
+        state = jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), state_reset, state_step)
+        obs = jnp.where(done, obs_reset, obs_step)
+        return obs, state, reward, done, info
+
+    @functools.partial(jax.jit, static_argnums=(0,))
+    def reset(self, key: Any, params: Any = None) -> tuple[Array, Any]:
+        """A new episode with a drawn scenario (and noise key)."""
+        if params is None:
+            params = self.default_params
+        return self.reset_env(key, params)
+
+    def step_env(
+        self, key: Any, state: Any, action: Any, params: Any
+    ) -> tuple[Array, Any, Array, Array, dict[str, Any]]:
+        """One cycle without the reset (the family's ``env_step``, then its ``observe``)."""
+        state, reward, terminated, truncated = type(self).transition(
+            state, params, self.action_of(action)
+        )
+        info = {
+            "discount": self.discount(state, params, terminated),
+            "terminated": terminated,
+            "truncated": truncated,
+            **self.episode_info(state, params, terminated),
+        }
+        return type(self).observe(state, params), state, reward, terminated | truncated, info
+
+    def reset_env(self, key: Any, params: Any) -> tuple[Array, Any]:
+        """A new episode: a scenario drawn as the numba env draws one (its distribution), then a
+        noise key where the sensors (or the gusts) need one."""
+        cls = type(self)
+        scenario = cls.sample_scenario(key, params)
+        noise = sample_noise_key(key) if params.noisy else jnp.zeros(2, jnp.uint32)
+        state = cls.initial_state(scenario, noise, params)
+        return cls.observe(state, params), state
+
+    def reset_scenario(
+        self, key: Any, scenario: Any, params: Any = None, noise_key: Any = None
+    ) -> tuple[Array, Any]:
+        """A new episode on an explicit scenario, as ``reset(options={"scenario": ...})`` does
+        in the numba env: a dict of relative deviations (missing keys 0; an unknown key raises
+        ``ValueError``) or an array in the family's ``SCENARIO_KEYS`` order. The noise key is
+        drawn with ``key`` unless given (``noise_key``: the numba env's integer, or its two
+        uint32 words)."""
+        cls = type(self)
+        if params is None:
+            params = self.default_params
+        row = cls.scenario_array(scenario)
+        if noise_key is not None:
+            words = (
+                noise_key_words(int(noise_key))
+                if isinstance(noise_key, (int, np.integer))
+                else jnp.asarray(noise_key, jnp.uint32)
+            )
+            noise = jnp.where(params.noisy, words, jnp.zeros(2, jnp.uint32))
+        elif params.noisy:
+            noise = sample_noise_key(key)
+        else:
+            noise = jnp.zeros(2, jnp.uint32)
+        state = cls.initial_state(row, noise, params)
+        return cls.observe(state, params), state
+
+    def get_obs(self, state: Any, params: Any = None, key: Any = None) -> Array:
+        return type(self).observe(state, params if params is not None else self.default_params)
+
+    def is_terminal(self, state: Any, params: Any = None) -> Array:
+        """Whether the episode has ended: touched down, or out of time."""
+        params = params if params is not None else self.default_params
+        return (state.landing_speed >= 0.0) | (state.time >= params.max_time - 1e-9)
+
+    def discount(self, state: Any, params: Any, terminated: Any = None) -> Array:
+        """0 after a touchdown (a true end), 1 otherwise (a truncation bootstraps)."""
+        if terminated is None:
+            terminated = state.landing_speed >= 0.0
+        return jnp.where(terminated, 0.0, 1.0)

@@ -34,12 +34,12 @@ from jax import lax
 
 from softland_env.jax._common import (
     Box,
+    Environment,
     _f,
     _float_dtype,
     _safe,
     _static_zero,
     noise_key_words,
-    sample_noise_key,
     sensor_normal,
     truncated_scenario,
 )
@@ -1270,7 +1270,7 @@ def landed_on_every_criterion(state: EnvState, params: EnvParams) -> Array:
 # -- gymnax's env ---------------------------------------------------------------------------------
 
 
-class SoftLandingPlanar:
+class SoftLandingPlanar(Environment):
     """SoftLandingPlanar-v0 as a gymnax environment (``softland_env.jax.make``), with the
     vertical twin's API: ``reset``, ``step`` (gymnax's auto-reset), ``reset_env``, ``step_env``,
     ``reset_scenario``. The action is ``[throttle, gimbal, thrusters]`` (shape (3,)).
@@ -1281,21 +1281,15 @@ class SoftLandingPlanar:
     every touchdown criterion, :func:`landed_on_every_criterion`).
     """
 
+    params_type = EnvParams
+    transition = staticmethod(env_step)
+    observe = staticmethod(observe)
+    initial_state = staticmethod(initial_state)
+    sample_scenario = staticmethod(sample_scenario)
+    scenario_array = staticmethod(scenario_array)
+
     def __init__(self, settings: PlanarParams | None = None, env_id: str = "SoftLandingPlanar-v0"):
-        self.settings: PlanarParams = settings if settings is not None else PlanarParams()
-        self.env_id = env_id
-        self._default_params = EnvParams.from_settings(self.settings)
-
-    def __repr__(self) -> str:
-        return f"SoftLandingPlanar({self.env_id!r})"
-
-    @property
-    def default_params(self) -> EnvParams:
-        return self._default_params
-
-    @property
-    def name(self) -> str:
-        return self.env_id
+        super().__init__(settings if settings is not None else PlanarParams(), env_id)
 
     @property
     def num_actions(self) -> int:
@@ -1307,36 +1301,11 @@ class SoftLandingPlanar:
     def observation_space(self, params: EnvParams | None = None) -> Box:
         return Box(-np.inf, np.inf, (tr.N_OBS,), jnp.float32)
 
-    @functools.partial(jax.jit, static_argnums=(0,))
-    def step(
-        self, key: Any, state: EnvState, action: Any, params: EnvParams | None = None
-    ) -> tuple[Array, EnvState, Array, Array, dict[str, Any]]:
-        """One cycle, and a new episode where this one ended (gymnax's auto-reset)."""
-        if params is None:
-            params = self.default_params
-        obs_step, state_step, reward, done, info = self.step_env(key, state, action, params)
-        obs_reset, state_reset = self.reset_env(key, params)
-        state = jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), state_reset, state_step)
-        obs = jnp.where(done, obs_reset, obs_step)
-        return obs, state, reward, done, info
+    def action_of(self, action: Any) -> Any:
+        return jnp.reshape(jnp.asarray(action), (tr.N_ACTIONS,))
 
-    @functools.partial(jax.jit, static_argnums=(0,))
-    def reset(self, key: Any, params: EnvParams | None = None) -> tuple[Array, EnvState]:
-        """A new episode with a drawn scenario (and key)."""
-        if params is None:
-            params = self.default_params
-        return self.reset_env(key, params)
-
-    def step_env(
-        self, key: Any, state: EnvState, action: Any, params: EnvParams
-    ) -> tuple[Array, EnvState, Array, Array, dict[str, Any]]:
-        """One cycle without the reset (:func:`env_step` then :func:`observe`)."""
-        action = jnp.reshape(jnp.asarray(action), (tr.N_ACTIONS,))
-        state, reward, terminated, truncated = env_step(state, params, action)
-        info = {
-            "discount": jnp.where(terminated, 0.0, 1.0),
-            "terminated": terminated,
-            "truncated": truncated,
+    def episode_info(self, state: EnvState, params: EnvParams, terminated: Any) -> dict[str, Any]:
+        return {
             "landing_speed": state.landing_speed,
             "lateral_speed": state.landing_lateral_speed,
             "miss": state.landing_miss,
@@ -1345,55 +1314,6 @@ class SoftLandingPlanar:
             "time": state.time,
             "is_success": terminated & landed_on_every_criterion(state, params),
         }
-        return observe(state, params), state, reward, terminated | truncated, info
-
-    def reset_env(self, key: Any, params: EnvParams) -> tuple[Array, EnvState]:
-        """A new episode: a drawn scenario, then a key where the sensors or gusts need one."""
-        scenario = sample_scenario(key, params)
-        noise = sample_noise_key(key) if params.noisy else jnp.zeros(2, jnp.uint32)
-        state = initial_state(scenario, noise, params)
-        return observe(state, params), state
-
-    def reset_scenario(
-        self,
-        key: Any,
-        scenario: Mapping[str, Any] | Any,
-        params: EnvParams | None = None,
-        noise_key: Any = None,
-    ) -> tuple[Array, EnvState]:
-        """A new episode on an explicit scenario (a dict, missing keys 0, or a (12,) array), as
-        ``reset(options={"scenario": ...})`` does in the numba env; the key is drawn with
-        ``key`` unless given (``noise_key``: the numba env's integer or its two uint32 words)."""
-        if params is None:
-            params = self.default_params
-        row = scenario_array(scenario)
-        if noise_key is not None:
-            words = (
-                noise_key_words(int(noise_key))
-                if isinstance(noise_key, (int, np.integer))
-                else jnp.asarray(noise_key, jnp.uint32)
-            )
-            noise = jnp.where(params.noisy, words, jnp.zeros(2, jnp.uint32))
-        elif params.noisy:
-            noise = sample_noise_key(key)
-        else:
-            noise = jnp.zeros(2, jnp.uint32)
-        state = initial_state(row, noise, params)
-        return observe(state, params), state
-
-    def get_obs(self, state: EnvState, params: EnvParams | None = None, key: Any = None) -> Array:
-        return observe(state, params if params is not None else self.default_params)
-
-    def is_terminal(self, state: EnvState, params: EnvParams | None = None) -> Array:
-        """Whether the episode has ended: touched down, or out of time."""
-        params = params if params is not None else self.default_params
-        return (state.landing_speed >= 0.0) | (state.time >= params.max_time - 1e-9)
-
-    def discount(self, state: EnvState, params: EnvParams, terminated: Any = None) -> Array:
-        """0 after a touchdown (a true end), 1 otherwise (a truncation bootstraps)."""
-        if terminated is None:
-            terminated = state.landing_speed >= 0.0
-        return jnp.where(terminated, 0.0, 1.0)
 
 
 __all__ = [

@@ -26,13 +26,13 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from softland_env import transition as tr
 from softland_env.config import SCENARIO_KEYS, validate_scenario
 from softland_env.jax._common import (
     Box,
+    Environment,
     _f,
     _float_dtype,
     _safe,
@@ -958,7 +958,23 @@ def observe(state: EnvState, params: EnvParams) -> Array:
 # -- gymnax's env ---------------------------------------------------------------------------------
 
 
-class SoftLanding:
+def scenario_array(scenario: Mapping[str, Any] | Any) -> Any:
+    """A (7,) scenario in ``SCENARIO_KEYS`` order from a dict (missing keys 0, unknown keys
+    ``ValueError``; Python numbers checked as ``validate_scenario`` checks them) or an array."""
+    if isinstance(scenario, Mapping):
+        unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
+        if unknown:
+            raise ValueError(f"scenario: unknown key(s) {unknown}; known: {list(SCENARIO_KEYS)}")
+        if all(isinstance(x, (int, float)) for x in scenario.values()):
+            scenario = validate_scenario(scenario)
+        return jnp.stack([_f(scenario.get(k, 0.0)) for k in SCENARIO_KEYS])
+    row = jnp.asarray(scenario, _float_dtype())
+    if row.shape != (N_SCENARIO,):
+        raise ValueError(f"scenario must be ({N_SCENARIO},) in {list(SCENARIO_KEYS)} order")
+    return row
+
+
+class SoftLanding(Environment):
     """SoftLanding-v0 or SoftLandingHard-v0 as a gymnax environment (``softland_env.jax.make``).
 
     ``reset(key, params)`` -> ``(obs, state)``; ``step(key, state, action, params)`` ->
@@ -977,21 +993,15 @@ class SoftLanding:
     throttle 60 % + 40 % min(a, 1). The numba env refuses a NaN action; here a NaN is "off".
     """
 
+    params_type = EnvParams
+    transition = staticmethod(env_step)
+    observe = staticmethod(observe)
+    initial_state = staticmethod(initial_state)
+    sample_scenario = staticmethod(sample_scenario)
+    scenario_array = staticmethod(scenario_array)
+
     def __init__(self, settings: StageParams | None = None, env_id: str = "SoftLanding-v0"):
-        self.settings: StageParams = settings if settings is not None else StageParams()
-        self.env_id = env_id
-        self._default_params = EnvParams.from_settings(self.settings)
-
-    def __repr__(self) -> str:
-        return f"SoftLanding({self.env_id!r})"
-
-    @property
-    def default_params(self) -> EnvParams:
-        return self._default_params
-
-    @property
-    def name(self) -> str:
-        return self.env_id
+        super().__init__(settings if settings is not None else StageParams(), env_id)
 
     @property
     def num_actions(self) -> int:
@@ -1006,112 +1016,16 @@ class SoftLanding:
             return Box(OBS_LOW_MEASURED, OBS_HIGH_MEASURED, (tr.N_OBS,), jnp.float32)
         return Box(OBS_LOW, OBS_HIGH, (tr.N_OBS,), jnp.float32)
 
-    # -- gymnax's functions ----------------------------------------------------------------------
+    def action_of(self, action: Any) -> Any:
+        return jnp.reshape(jnp.asarray(action), (-1,))[0]
 
-    @functools.partial(jax.jit, static_argnums=(0,))
-    def step(
-        self, key: Any, state: EnvState, action: Any, params: EnvParams | None = None
-    ) -> tuple[Array, EnvState, Array, Array, dict[str, Any]]:
-        """One cycle, and a new episode where this one ended (gymnax's auto-reset)."""
-        if params is None:
-            params = self.default_params
-        # step_env draws nothing, so the reset takes the key as it is (gymnax splits it first)
-        obs_step, state_step, reward, done, info = self.step_env(key, state, action, params)
-        obs_reset, state_reset = self.reset_env(key, params)
-        state = jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), state_reset, state_step)
-        obs = jnp.where(done, obs_reset, obs_step)
-        return obs, state, reward, done, info
-
-    @functools.partial(jax.jit, static_argnums=(0,))
-    def reset(self, key: Any, params: EnvParams | None = None) -> tuple[Array, EnvState]:
-        """A new episode with a drawn scenario (and noise key)."""
-        if params is None:
-            params = self.default_params
-        return self.reset_env(key, params)
-
-    def step_env(
-        self, key: Any, state: EnvState, action: Any, params: EnvParams
-    ) -> tuple[Array, EnvState, Array, Array, dict[str, Any]]:
-        """One cycle without the reset (:func:`env_step` then :func:`observe`)."""
-        action = jnp.reshape(jnp.asarray(action), (-1,))[0]
-        state, reward, terminated, truncated = env_step(state, params, action)
-        done = terminated | truncated
-        info = {
-            "discount": self.discount(state, params, terminated),
-            "terminated": terminated,
-            "truncated": truncated,
+    def episode_info(self, state: EnvState, params: EnvParams, terminated: Any) -> dict[str, Any]:
+        return {
             "landing_speed": state.landing_speed,
             "fuel_used": state.fuel_used,
             "time": state.time,
             "is_success": terminated & (state.landing_speed <= params.soft_landing_speed),
         }
-        return observe(state, params), state, reward, done, info
-
-    def reset_env(self, key: Any, params: EnvParams) -> tuple[Array, EnvState]:
-        """A new episode: a scenario drawn as the numba env draws one (its distribution), then a
-        noise key where the sensors are noisy."""
-        scenario = sample_scenario(key, params)
-        noise = sample_noise_key(key) if params.noisy else jnp.zeros(2, jnp.uint32)
-        state = initial_state(scenario, noise, params)
-        return observe(state, params), state
-
-    def reset_scenario(
-        self,
-        key: Any,
-        scenario: Mapping[str, Any] | Any,
-        params: EnvParams | None = None,
-        noise_key: Any = None,
-    ) -> tuple[Array, EnvState]:
-        """A new episode on an explicit scenario, as ``reset(options={"scenario": ...})`` does
-        in the numba env: a dict of relative deviations (missing keys 0; an unknown key raises
-        ``ValueError``) or a (7,) array in ``SCENARIO_KEYS`` order. The noise key is drawn with
-        ``key`` unless given (``noise_key``: the numba env's integer, or its two uint32 words)."""
-        if params is None:
-            params = self.default_params
-        row = scenario_array(scenario)
-        if noise_key is not None:
-            words = (
-                noise_key_words(int(noise_key))
-                if isinstance(noise_key, (int, np.integer))
-                else jnp.asarray(noise_key, jnp.uint32)
-            )
-            noise = jnp.where(params.noisy, words, jnp.zeros(2, jnp.uint32))
-        elif params.noisy:
-            noise = sample_noise_key(key)
-        else:
-            noise = jnp.zeros(2, jnp.uint32)
-        state = initial_state(row, noise, params)
-        return observe(state, params), state
-
-    def get_obs(self, state: EnvState, params: EnvParams | None = None, key: Any = None) -> Array:
-        return observe(state, params if params is not None else self.default_params)
-
-    def is_terminal(self, state: EnvState, params: EnvParams | None = None) -> Array:
-        """Whether the episode has ended: touched down, or out of time."""
-        params = params if params is not None else self.default_params
-        return (state.landing_speed >= 0.0) | (state.time >= params.max_time - 1e-9)
-
-    def discount(self, state: EnvState, params: EnvParams, terminated: Any = None) -> Array:
-        """0 after a touchdown (a true end), 1 otherwise (a truncation bootstraps)."""
-        if terminated is None:
-            terminated = state.landing_speed >= 0.0
-        return jnp.where(terminated, 0.0, 1.0)
-
-
-def scenario_array(scenario: Mapping[str, Any] | Any) -> Any:
-    """A (7,) scenario in ``SCENARIO_KEYS`` order from a dict (missing keys 0, unknown keys
-    ``ValueError``; Python numbers checked as ``validate_scenario`` checks them) or an array."""
-    if isinstance(scenario, Mapping):
-        unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
-        if unknown:
-            raise ValueError(f"scenario: unknown key(s) {unknown}; known: {list(SCENARIO_KEYS)}")
-        if all(isinstance(x, (int, float)) for x in scenario.values()):
-            scenario = validate_scenario(scenario)
-        return jnp.stack([_f(scenario.get(k, 0.0)) for k in SCENARIO_KEYS])
-    row = jnp.asarray(scenario, _float_dtype())
-    if row.shape != (N_SCENARIO,):
-        raise ValueError(f"scenario must be ({N_SCENARIO},) in {list(SCENARIO_KEYS)} order")
-    return row
 
 
 __all__ = [

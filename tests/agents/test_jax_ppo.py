@@ -127,3 +127,16 @@ def test_ablation_lanes_carry_their_settings():
             J.transform_by_code(jnp.asarray(code), obs, actions, SLOTS),
             J.transform_actions(name, obs, actions, SLOTS),
         )
+
+
+def test_a_lanes_dispersion_and_shaping_are_the_envs_own_settings():
+    cfg = J.JaxPPOArgs(total_steps=8192, dispersion_scale=2.0)
+    _, params = J.make_env(cfg.env, cfg.env_settings())
+    lane = J._lane_params(cfg, params)(params, {"shaping_weight": 0.0, "dispersion_scale": 3.0})
+    settings = {**cfg.env_settings(), "dispersion_scale": 3.0, "shaping_weight": 0.0}
+    _, expected = J.make_env(cfg.env, settings)  # what gym.make would fly at x3
+    np.testing.assert_allclose(lane.sigma, expected.sigma, rtol=1e-12)
+    assert lane.shaping_weight == 0.0 and lane.sigma != params.sigma
+    hp = J.lane_settings(cfg, 2, ent_coef=[0.0, 0.01], dispersion_scale=[2.0, 3.0])
+    assert hp["ent_coef"].tolist() == pytest.approx([0.0, 0.01])
+    assert hp["dispersion_scale"].tolist() == [2.0, 3.0]

@@ -25,16 +25,16 @@ jax = pytest.importorskip("jax")
 import jax.numpy as jnp  # noqa: E402
 from jax import lax  # noqa: E402
 
+import jax_parity  # noqa: E402
 import softland_env.jax as sjax  # noqa: E402
 from softland_env import transition as tr  # noqa: E402
-from softland_env.batch import EnvBatch  # noqa: E402
 from softland_env.config import SCENARIO_KEYS  # noqa: E402
 from softland_env.harness import ScenarioSet  # noqa: E402
 from softland_env.jax import vertical as jv  # noqa: E402
 from softland_env.vertical import SoftLandingEnv  # noqa: E402
 
 EPISODES = 1000
-HEAD = 50  # steps compared row by row
+HEAD = jax_parity.HEAD  # steps compared row by row
 STEPS = 1500  # max_time / dt: every episode has ended by then
 #: Settings under which the early long burn starves (1500 kg of fuel at the design mass), with
 #: a relight and two RK4 steps a cycle.
@@ -84,128 +84,10 @@ def action_programs(n: int, steps: int, seed: int = 7) -> np.ndarray:
     return out
 
 
-def _numba_run(params, scenarios: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
-    n = len(scenarios)
-    batch = EnvBatch(n, params, parallel=False)
-    batch.reset_scenarios(scenarios, noise_seeds=list(range(n)) if batch.noisy else None)
-    initial = batch.state.copy()
-    done = np.zeros(n, dtype=np.bool_)
-    end_step = np.full(n, -1)
-    rows, observations, rewards = [], [], []
-    obs64 = np.empty((n, tr.N_OBS))
-    for t in range(actions.shape[0]):
-        if done.all():
-            break
-        obs = np.empty((n, tr.N_OBS), dtype=np.float32)
-        reward = np.zeros(n)
-        terminated = np.zeros(n, dtype=np.bool_)
-        truncated = np.zeros(n, dtype=np.bool_)
-        batch.step(actions[t], obs, reward, terminated, truncated, active=~done)
-        if t < HEAD:
-            rows.append(batch.state.copy())
-            batch.family.kernels.observe_batch(batch.state, batch.cfg, obs64)  # float64
-            observations.append(obs64.copy())
-            rewards.append(reward)
-        ended = (terminated | truncated) & ~done
-        end_step[ended] = t
-        done |= ended
-    return {
-        "initial": initial,
-        "keys": initial[:, tr.S_NOISE_KEY],
-        "rows": np.array(rows),
-        "obs": np.array(observations),
-        "rewards": np.array(rewards),
-        "final": batch.state.copy(),
-        "end_step": end_step,
-    }
-
-
-def _freeze(done, old, new):
-    """``old`` where the episode had already ended, else ``new`` (row-wise, any leaf shape)."""
-    return jax.tree_util.tree_map(
-        lambda x, y: jnp.where(done.reshape(done.shape + (1,) * (x.ndim - 1)), x, y), old, new
-    )
-
-
-@jax.jit
-def _jax_run(params, scenarios, noise_keys, actions):
-    """The twin vmapped over the rows (settings included) in one while loop over the cycles;
-    rows, observations and rewards of the first HEAD cycles, the final rows, the end steps."""
-    n = scenarios.shape[0]
-    step = jax.vmap(jv.env_step)
-    observe = jax.vmap(jv.observe)
-    state = jax.vmap(jv.initial_state)(scenarios, noise_keys, params)
-    initial = jv.state_row(state)
-    width = initial.shape[-1]
-    dtype = initial.dtype
-    head = (
-        jnp.zeros((HEAD, n, width), dtype),
-        jnp.zeros((HEAD, n, tr.N_OBS), dtype),
-        jnp.zeros((HEAD, n), dtype),
-    )
-
-    def flying(carry):
-        t, _state, done, _end, _head = carry
-        return (t < actions.shape[0]) & ~jnp.all(done)
-
-    def cycle(carry):
-        t, state, done, end_step, (rows, obs, rewards) = carry
-        new, reward, terminated, truncated = step(state, params, actions[t])
-        new = _freeze(done, state, new)
-        i = jnp.minimum(t, HEAD - 1)
-        keep = t < HEAD
-        rows = rows.at[i].set(jnp.where(keep, jv.state_row(new), rows[i]))
-        obs = obs.at[i].set(jnp.where(keep, observe(new, params), obs[i]))
-        rewards = rewards.at[i].set(jnp.where(keep, reward, rewards[i]))
-        ended = (terminated | truncated) & ~done
-        end_step = jnp.where(ended, t, end_step)
-        return t + 1, new, done | ended, end_step, (rows, obs, rewards)
-
-    init = (jnp.int32(0), state, jnp.zeros(n, bool), jnp.full(n, -1, jnp.int32), head)
-    _t, state, _done, end_step, (rows, obs, rewards) = lax.while_loop(flying, cycle, init)
-    return {
-        "initial": initial,
-        "rows": rows,
-        "obs": obs,
-        "rewards": rewards,
-        "final": jv.state_row(state),
-        "end_step": end_step,
-    }
-
-
-def _stack_params(params_list, counts):
-    """One EnvParams whose numeric leaves are per row (the same meta fields)."""
-    return jax.tree_util.tree_map(
-        lambda *xs: jnp.concatenate([jnp.full((c,), x) for x, c in zip(xs, counts, strict=True)]),
-        *params_list,
-    )
-
-
 @functools.cache
 def parity_run(env_id: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Both sides on the validation set, at the env's settings then at BURNOUT's."""
-    scenario_set = ScenarioSet(env_id, episodes=EPISODES, split="validation")
-    scenarios = scenario_set.scenarios
-    actions = action_programs(EPISODES, STEPS)
-    settings = [scenario_set.params, scenario_set.params.replace(**BURNOUT)]
-    runs = [_numba_run(p, scenarios, actions) for p in settings]
-    expected = {
-        k: np.concatenate([r[k] for r in runs]) for k in ("initial", "keys", "final", "end_step")
-    }
-    for k in ("rows", "obs", "rewards"):
-        expected[k] = np.concatenate([r[k] for r in runs], axis=1)
-    with jax.enable_x64(True):
-        twins = [sjax.make(env_id)[1], sjax.make(env_id, **BURNOUT)[1]]
-        params = _stack_params(twins, [EPISODES, EPISODES])
-        keys = np.stack([jv.noise_key_words(int(k)) for k in expected["keys"]])
-        got = _jax_run(
-            params,
-            np.concatenate([scenarios, scenarios]),
-            keys,
-            np.concatenate([actions, actions], axis=1),
-        )
-        got = {k: np.asarray(v) for k, v in got.items()}
-    return expected, got
+    return jax_parity.parity_run(env_id, jv, action_programs(EPISODES, STEPS), EPISODES, BURNOUT)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -339,14 +221,6 @@ def test_reset_scenario_replays_a_dict_as_the_numba_env():
         env.reset_scenario(jax.random.key(0), {"masss": 0.01}, params)
 
 
-@pytest.fixture
-def jax_float32():
-    """JAX's float32 mode for the test, whatever an earlier test left on (the JAX trainer turns
-    x64 on for its float64 runs)."""
-    with jax.enable_x64(False):
-        yield
-
-
 def test_step_auto_resets_under_jit_and_vmap_in_float32(jax_float32):
     """vmap(env.step) in a jitted scan, in float32 (no jax_enable_x64: how training runs it):
     each lane's first episode ends in the cycle the numba env's ends, with its reward and
@@ -373,7 +247,7 @@ def test_step_auto_resets_under_jit_and_vmap_in_float32(jax_float32):
     reward, done, time, altitude, landing, obs = jax.tree_util.tree_map(np.asarray, outputs)
     assert obs.dtype == np.float32 and reward.dtype == np.float32 and done.dtype == np.bool_
     assert obs.shape == (steps, n, tr.N_OBS)
-    expected = _numba_run(params_of("SoftLanding-v0"), scenarios, actions)
+    expected = jax_parity.numba_run(params_of("SoftLanding-v0"), scenarios, actions)
     finals = expected["final"]
     for lane in range(n):
         k = expected["end_step"][lane]
