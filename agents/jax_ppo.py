@@ -7,7 +7,7 @@ the seeds.
     softland train --backend jax --algo ppo --seeds 0-15 [--env SoftLanding-v0] [--total-steps N]
 
     from agents.jax_ppo import JaxPPOArgs, train_seeds
-    out = train_seeds(JaxPPOArgs(total_steps=4_000_000), seeds=range(16))
+    out = train_seeds(JaxPPOArgs(), seeds=range(16))
 
 What makes PPO learn this env from scratch is carried over from the SB3 recipe
 (``agents/hyperparams/ppo.yml``) and can be switched off one by one (the ablation of the README):
@@ -19,13 +19,20 @@ What makes PPO learn this env from scratch is carried over from the SB3 recipe
   ``agents.callbacks.InitialActionBias``): an untrained policy lights at a random moment of the
   fall instead of in the first cycle, so ignition altitudes are explored;
 - **the env's potential-based shaping** (``shaping_weight``, the env's own term) and the recipe's
-  training env (2x the study's dispersion, ``fuel_penalty`` 0.01 per kg, ``bonus_speed_scale``
-  6 m/s): a late or early ignition is told at once;
+  training env (``fuel_penalty`` 0.01 per kg, ``bonus_speed_scale`` 6 m/s): a late or early
+  ignition is told at once;
+- **an entropy bonus** (``ent_coef`` 0.01; the SB3 recipe has 0): without it some seeds' noise
+  collapses before they have found a late burn and they never light (3 of 16 at 4M steps);
+- **3x the study's dispersion in training** (the SB3 recipe trains at 2x): the validation's x3
+  scenarios are then inside the training distribution;
 - running **observation normalisation** and **reward scaling** (SB3's VecNormalize), off by
   default as in the recipe (the observation is already of order one).
 
-The network is an MLP written out in jax.numpy (two tanh layers of 64 for the actor and for the
-critic, orthogonal initialisation as SB3 and PureJaxRL do, a state-independent log std); the
+All seeds' lanes are split over the process's devices (:func:`use_cpu_devices`: one CPU device
+per core, so that a program of 16 seeds runs on both cores of a 2-core machine; on a GPU, its
+one device). The network is an MLP written out in jax.numpy (two tanh layers of 64 for the actor
+and for the critic, orthogonal initialisation as SB3 and PureJaxRL do, by Gram-Schmidt rather
+than LAPACK, a state-independent log std); the
 optimiser is optax's Adam with global-norm clipping. Episodes end at touchdown: the 60 s limit
 is never reached by this stage (it cannot hover), so truncation is treated as an end.
 
@@ -91,6 +98,11 @@ class JaxPPOArgs:
     eval_every: int = arg(12, "updates between validation evaluations")
     eval_episodes: int = arg(200, "validation scenarios per scale of each evaluation")
     float32_env: bool = arg(False, "train on the twin in float32 (parity is float64)")
+    cpu_devices: int = arg(
+        0,
+        "CPU devices the seeds of one program are split over (0: one per core; 1: one device). "
+        "Read by the CLI before JAX starts; ignored on a GPU",
+    )
     output_dir: str = arg("runs/ppo-jax", "where seed_<s>/policy.npz and the report go")
 
     def __post_init__(self) -> None:
@@ -107,6 +119,8 @@ class JaxPPOArgs:
             raise ValueError("n_envs * n_steps must be a multiple of --minibatch-size")
         if self.total_steps < self.batch_size:
             raise ValueError(f"--total-steps must be at least one batch ({self.batch_size})")
+        if self.cpu_devices < 0:
+            raise ValueError("--cpu-devices must be 0 (one per core) or a positive count")
 
     @property
     def batch_size(self) -> int:
@@ -137,6 +151,41 @@ def _jax():
     return jax
 
 
+def use_cpu_devices(n: int = 0) -> int:
+    """Ask XLA for ``n`` CPU devices (0: one per core) so that one program's seeds run on every
+    core, split along the seed axis (XLA runs the devices' shares in parallel threads; a single
+    CPU device keeps a vmapped program on about one core). It must be called before JAX is first
+    imported: afterwards the device count is fixed and left as it is. Returns the CPU devices
+    this process will have."""
+    import os
+    import sys
+
+    n = n or os.cpu_count() or 1
+    if "jax" in sys.modules:
+        import jax
+
+        return len(jax.devices("cpu"))
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+    return n
+
+
+def _lane_sharding(n_lanes: int):
+    """The seed (lane) axis split evenly over the default backend's devices, or None where one
+    device (or a count that does not divide the lanes) leaves nothing to split."""
+    jax = _jax()
+    devices = jax.devices()
+    n = len(devices)
+    while n > 1 and n_lanes % n:
+        n -= 1
+    if n <= 1:
+        return None
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    return NamedSharding(Mesh(np.asarray(devices[:n]), ("lane",)), PartitionSpec("lane"))
+
+
 def make_env(env_id: str, settings: Mapping[str, Any] | None = None):
     """The JAX twin of ``env_id`` and its params with ``settings`` (EnvParams field names)."""
     _jax()
@@ -160,9 +209,27 @@ def validation_scenarios(env_id: str, episodes: int, scales: Sequence[float] = (
 
 
 def _orthogonal(key, shape, gain):
-    import jax
+    """``jax.nn.initializers.orthogonal(gain)``'s matrix (the same normal draw, the Q of its QR
+    with R's diagonal made positive), orthonormalised by Gram-Schmidt instead of LAPACK's QR.
 
-    return jax.nn.initializers.orthogonal(gain)(key, shape, dtype=np.float32)
+    Why: a vmapped QR is one batched LAPACK call, which fans its batch out over XLA's CPU thread
+    pool from inside a pool thread and waits; with every pool thread so waiting, the program
+    deadlocks (seen as a 16-seed run idle at 0 % CPU in ``block_until_ready``, now and then)."""
+    import jax
+    import jax.numpy as jnp
+
+    n_rows, n_cols = shape
+    tall = n_rows >= n_cols
+    a = jax.random.normal(key, shape if tall else (n_cols, n_rows), jnp.float32)
+
+    def column(j, q):
+        v = jax.lax.dynamic_index_in_dim(a, j, axis=1, keepdims=False)
+        for _ in range(2):  # twice is enough (Giraud et al. 2005): orthogonal to rounding
+            v = v - q @ (q.T @ v)  # q's columns from j on are still 0
+        return jax.lax.dynamic_update_index_in_dim(q, v / jnp.linalg.norm(v), j, axis=1)
+
+    q = jax.lax.fori_loop(0, a.shape[1], column, jnp.zeros_like(a))
+    return gain * (q if tall else q.T)
 
 
 def init_network(key, n_in: int, hidden: int, n_act: int, log_std: float, bias: float):
@@ -681,6 +748,9 @@ def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     train, scales = build(cfg)
     hp = dict(hp) if hp is not None else lane_settings(cfg, len(seeds))
     keys = jax.vmap(jax.random.PRNGKey)(np.asarray(seeds, dtype=np.uint32))
+    sharding = _lane_sharding(len(seeds))
+    if sharding is not None:  # every input has the lane axis first; the outputs follow it
+        keys, hp = jax.device_put((keys, hp), sharding)
     n_periods = train.n_periods
     if chunk <= 0 or chunk >= n_periods:
         program = jax.jit(jax.vmap(train))

@@ -121,6 +121,9 @@ def main(argv: Sequence[str]) -> int:
     fields = vars(inner.parse_args(rest))
     try:
         cfg = JaxPPOArgs(**fields)
+        from agents.jax_ppo import use_cpu_devices
+
+        use_cpu_devices(cfg.cpu_devices)  # before anything imports JAX
         from softland.sweeps import parse_seeds
 
         seeds = parse_seeds(ns.seeds)
@@ -428,9 +431,10 @@ def _machine() -> str:
 
     import jax
 
+    devices = jax.devices()
     return (
         f"{platform.machine()}, {os.cpu_count()} CPU cores, jax {jax.__version__} on "
-        f"{jax.devices()[0].platform}"
+        f"{len(devices)} {devices[0].platform} device{'s' if len(devices) > 1 else ''}"
     )
 
 

@@ -140,3 +140,55 @@ def test_a_lanes_dispersion_and_shaping_are_the_envs_own_settings():
     hp = J.lane_settings(cfg, 2, ent_coef=[0.0, 0.01], dispersion_scale=[2.0, 3.0])
     assert hp["ent_coef"].tolist() == pytest.approx([0.0, 0.01])
     assert hp["dispersion_scale"].tolist() == [2.0, 3.0]
+
+
+_SPLIT_RUN = """
+import sys
+import numpy as np
+from agents import jax_ppo as J
+assert J.use_cpu_devices(2) == 2
+import jax
+cfg = J.JaxPPOArgs(**{kwargs})
+r = J.run(cfg, [0, 1])
+assert len(jax.devices()) == 2
+np.savez(sys.argv[1], w=r["out"]["final"]["net"]["actor"][0]["w"], mean=r["out"]["curve"]["mean"])
+"""
+
+
+@pytest.mark.slow
+def test_seeds_split_over_two_cpu_devices_train_as_on_one(tmp_path):
+    import subprocess
+    import sys
+
+    kwargs = dict(
+        total_steps=2048, n_envs=16, n_steps=64, minibatch_size=512, n_epochs=2, hidden=16,
+        eval_every=1, eval_episodes=8,
+    )  # fmt: skip
+    path = tmp_path / "split.npz"
+    script = _SPLIT_RUN.replace("{kwargs}", repr(kwargs))
+    subprocess.run([sys.executable, "-c", script, str(path)], check=True, timeout=600)
+    split = np.load(path)
+    whole = J.run(J.JaxPPOArgs(**kwargs), [0, 1])["out"]
+    np.testing.assert_allclose(split["mean"], whole["curve"]["mean"], rtol=1e-9)
+    np.testing.assert_allclose(split["w"], whole["final"]["net"]["actor"][0]["w"], atol=1e-6)
+    assert not np.allclose(split["w"][0], split["w"][1])  # two seeds, two lanes, two devices
+
+
+@pytest.mark.parametrize("shape", [(7, 64), (64, 64), (64, 1)])
+def test_orthogonal_init_is_jaxs_without_lapack(shape):
+    key = jax.random.PRNGKey(5)
+    expected = jax.nn.initializers.orthogonal(1.4)(key, shape, dtype=jnp.float32)
+    np.testing.assert_allclose(J._orthogonal(key, shape, 1.4), expected, atol=2e-6)
+
+
+def test_the_training_program_makes_no_lapack_call():
+    # a vmapped LAPACK QR (jax's orthogonal initialiser) deadlocked XLA's CPU pool now and then
+    import re
+
+    cfg = J.JaxPPOArgs(total_steps=8192)
+    train, _ = J.build(cfg)
+    keys = jax.vmap(jax.random.PRNGKey)(np.asarray([0, 1], dtype=np.uint32))
+    with jax.enable_x64(True):
+        text = jax.jit(jax.vmap(train)).lower(keys, J.lane_settings(cfg, 2)).as_text()
+    assert not re.search(r"custom_call @lapack", text)
+    assert "stablehlo.while" in text  # the program was lowered whole
