@@ -66,7 +66,7 @@ class JaxPPOArgs:
     """Every argument of a JAX PPO run (``softland train --backend jax --help`` lists them)."""
 
     env: str = arg("SoftLanding-v0", "env id (SoftLanding-v0 or SoftLandingHard-v0)")
-    total_steps: int = arg(3_500_000, "env steps per seed")
+    total_steps: int = arg(4_000_000, "env steps per seed")
     n_envs: int = arg(64, "envs per seed")
     n_steps: int = arg(128, "steps per env per rollout (batch: n_envs * n_steps)")
     n_epochs: int = arg(10, "passes over each batch (the SB3 recipe's 10)")
@@ -749,11 +749,16 @@ def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     hp = dict(hp) if hp is not None else lane_settings(cfg, len(seeds))
     keys = jax.vmap(jax.random.PRNGKey)(np.asarray(seeds, dtype=np.uint32))
     sharding = _lane_sharding(len(seeds))
-    if sharding is not None:  # every input has the lane axis first; the outputs follow it
+    split: dict[str, Any] = {}  # jit's shardings: every lane-first array split along its lanes
+    if sharding is not None:
         keys, hp = jax.device_put((keys, hp), sharding)
+        from jax.sharding import NamedSharding, PartitionSpec
+
+        whole = NamedSharding(sharding.mesh, PartitionSpec())  # the period numbers, on all
+        split = {"out_shardings": sharding}
     n_periods = train.n_periods
     if chunk <= 0 or chunk >= n_periods:
-        program = jax.jit(jax.vmap(train))
+        program = jax.jit(jax.vmap(train), **split)
         t0 = time.perf_counter()
         compiled = program.lower(keys, hp).compile()
         t1 = time.perf_counter()
@@ -768,15 +773,19 @@ def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     while n_periods % chunk:
         chunk -= 1
     t0 = time.perf_counter()
-    init = jax.jit(jax.vmap(train.init)).lower(keys, hp).compile()
+    init = jax.jit(jax.vmap(train.init), **split).lower(keys, hp).compile()
     first = jnp.arange(chunk)
-    advance = jax.jit(jax.vmap(train.advance, in_axes=(0, 0, None)))
+    if split:  # the carry goes back in as it came out
+        split["in_shardings"] = (sharding, sharding, whole)
+        first = jax.device_put(first, whole)
+    advance = jax.jit(jax.vmap(train.advance, in_axes=(0, 0, None)), **split)
     advance = advance.lower(init(keys, hp), hp, first).compile()
     t1 = time.perf_counter()
     carry = init(keys, hp)
     curves = []
     for start in range(0, n_periods, chunk):
-        carry, curve = advance(carry, hp, jnp.arange(start, start + chunk))
+        periods = jnp.arange(start, start + chunk)
+        carry, curve = advance(carry, hp, jax.device_put(periods, whole) if split else periods)
         curves.append(jax.tree.map(np.asarray, jax.block_until_ready(curve)))
         runner, best = carry
         out = {

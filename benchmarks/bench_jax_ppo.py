@@ -13,7 +13,8 @@ Rows:
    minibatch 256, 10 epochs, the LitThrottle transform, torch on one thread) on
    :class:`softland_env.sb3_vec.SoftLandingVecEnv`, ``model.learn`` timed after one warm-up batch;
 2. JAX PPO with the same batch (8 x 1024, minibatch 256, 10 epochs), one seed, then 16 seeds in
-   one vmapped program (compile excluded; one validation of 8 scenarios at the end);
+   one vmapped program split over one CPU device per core, as ``softland train --backend jax``
+   runs it (compile excluded; one validation of 8 scenarios at the end);
 3. JAX PPO with the batch ``softland train --backend jax`` uses (64 envs x 128 steps, minibatch
    and epochs of :class:`agents.jax_ppo.JaxPPOArgs`), 1 and 16 seeds.
 
@@ -110,8 +111,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--same-batch-only", action="store_true", help="leave out the trainer's own batch"
     )
+    p.add_argument(
+        "--cpu-devices",
+        type=int,
+        default=0,
+        help="CPU devices the seeds are split over (0: one per core, as softland train)",
+    )
     args = p.parse_args(argv)
-    from agents.jax_ppo import JaxPPOArgs
+    from agents.jax_ppo import JaxPPOArgs, use_cpu_devices
+
+    use_cpu_devices(args.cpu_devices)  # before JAX starts
 
     same = JaxPPOArgs(n_envs=8, n_steps=1024, minibatch_size=256, n_epochs=10)
     ours = JaxPPOArgs()
@@ -139,8 +148,12 @@ def main(argv: list[str] | None = None) -> int:
             )
     import jax
 
-    device = jax.devices()[0].platform
-    machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, jax {jax.__version__} ({device})"
+    devices = jax.devices()
+    machine = (
+        f"{platform.machine()}, {os.cpu_count()} CPU cores, jax {jax.__version__} "
+        f"({len(devices)} {devices[0].platform} devices; one seed runs on one, several seeds "
+        "are split over all)"
+    )
     lines = [
         f"Machine: {machine}. Env steps/s of the whole training loop, updates included, "
         "compile excluded; load average before -> after each row.",
@@ -154,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{'' if ratio is None else f'{ratio:.1f}x'} | {r['load']} |"
         )
     flags = f" --steps {args.steps} --updates {args.updates} --seeds {args.seeds}"
+    flags += f" --cpu-devices {args.cpu_devices}" if args.cpu_devices else ""
     flags += " --same-batch-only" if args.same_batch_only else ""
     lines += [
         "",

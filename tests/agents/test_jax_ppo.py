@@ -149,7 +149,7 @@ from agents import jax_ppo as J
 assert J.use_cpu_devices(2) == 2
 import jax
 cfg = J.JaxPPOArgs(**{kwargs})
-r = J.run(cfg, [0, 1])
+r = J.run(cfg, [0, 1], chunk=1)  # the compiled program called once per period, as the CLI does
 assert len(jax.devices()) == 2
 np.savez(sys.argv[1], w=r["out"]["final"]["net"]["actor"][0]["w"], mean=r["out"]["curve"]["mean"])
 """
@@ -161,9 +161,15 @@ def test_seeds_split_over_two_cpu_devices_train_as_on_one(tmp_path):
     import sys
 
     kwargs = dict(
-        total_steps=2048, n_envs=16, n_steps=64, minibatch_size=512, n_epochs=2, hidden=16,
-        eval_every=1, eval_episodes=8,
-    )  # fmt: skip
+        total_steps=2048,
+        n_envs=16,
+        n_steps=64,
+        minibatch_size=512,
+        n_epochs=2,
+        hidden=16,
+        eval_every=1,
+        eval_episodes=8,
+    )  # fmt: skip: two updates, two periods
     path = tmp_path / "split.npz"
     script = _SPLIT_RUN.replace("{kwargs}", repr(kwargs))
     subprocess.run([sys.executable, "-c", script, str(path)], check=True, timeout=600)
