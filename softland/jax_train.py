@@ -451,9 +451,10 @@ def format_report(report: Mapping[str, Any]) -> str:
         "",
         f"- seeds that reached P(Vk <= 2) >= 99 % at x1 in the program's validation: "
         f"{len(s['seeds'])} of {len(report['seeds'])}; failed: {s['failed'] or 'none'}",
-        f"- median time to solve: {_num(s['median_time_to_solve_s']):.1f} s "
-        f"(median {s['median_steps_to_solve'] or float('nan'):,.0f} env steps over the seeds that "
-        f"solved, at the single-seed throughput)",
+        f"- median time to solve over all {len(report['seeds'])} seeds (a seed that never solved "
+        f"counts as never): {_num(s['median_time_to_solve_s']):.1f} s, at the single-seed "
+        f"throughput; the seeds that solved took a median "
+        f"{s['median_steps_to_solve'] or float('nan'):,.0f} env steps",
         f"- single-seed throughput, updates and validation included: "
         f"{single.get('steps_per_s', float('nan')):,.0f} env steps/s "
         f"(load {single.get('load_before')} -> {single.get('load_after')})",

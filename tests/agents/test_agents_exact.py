@@ -6,8 +6,11 @@ import pytest
 
 import agents
 
+#: the SB3 zips (a numpy policy, ``.npz``, computes in float64 already; test_jax_ppo.py)
+SB3_AGENTS = [n for n in agents.available() if (agents.PRETRAINED_DIR / f"{n}.zip").is_file()]
 
-@pytest.mark.parametrize("name", agents.available())
+
+@pytest.mark.parametrize("name", SB3_AGENTS)
 def test_float64_actions_are_sb3s_to_float32_precision(name):
     policy = agents.load(name)
     assert policy.exact is not None, "every shipped kind (PPO, SAC) has a float64 actor"

@@ -123,8 +123,11 @@ def test_every_card_has_hugging_face_front_matter(stem):
     meta = yaml.safe_load(text[4 : text.index("\n---\n", 3)])
     card = json.loads((agents.PRETRAINED_DIR / f"{stem}.json").read_text())
     env = card.get("env", "SoftLanding-v0")
-    assert meta["library_name"] == "stable-baselines3"
-    assert env in meta["tags"] and "stable-baselines3" in meta["tags"]
+    # a numpy policy trained by the JAX trainer is carded as jax, an SB3 zip as stable-baselines3
+    is_npz = (agents.PRETRAINED_DIR / f"{stem}.npz").is_file()
+    library = "jax" if is_npz else "stable-baselines3"
+    assert meta["library_name"] == library
+    assert env in meta["tags"] and library in meta["tags"]
     (entry,) = meta["model-index"]
     (result,) = entry["results"]
     assert entry["name"] == card["algo"].upper()

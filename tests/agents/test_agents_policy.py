@@ -94,6 +94,11 @@ def test_loading_a_shipped_n_step_sac_does_not_warn() -> None:
 def test_shipped_cards_zips_and_loader_agree_on_the_transform() -> None:
     for name in agents.available():
         card = agents.model_card(name)
+        if (agents.PRETRAINED_DIR / f"{name}.npz").is_file():  # a numpy policy records its own
+            policy = agents.load(name)
+            assert card["action_transform"] == policy.meta["action_transform"], name
+            assert policy.action_transform == card["action_transform"], name
+            continue
         wrapper = card["hyperparameters"][card.get("env", ENV_ID)]["env_wrapper"]
         recorded = saved_action_transform(agents.PRETRAINED_DIR / f"{name}.zip")
         policy = agents.load(name)
@@ -138,6 +143,8 @@ def test_available_lists_shipped_agents() -> None:
         "ppo",
         "ppo-hard",
         "ppo-imitation",
+        "ppo-jax",
+        "ppo-jax-hard",
         "ppo-planar",
         "ppo-scratch",
         "sac",
