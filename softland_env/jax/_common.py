@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import jax
@@ -123,6 +124,23 @@ def truncated_scenario(key: Any, sigmas: Any) -> Array:
     z = math.sqrt(2.0) * lax.erf_inv(_ERF_LOW + (_ERF_HIGH - _ERF_LOW) * u)
     z = jnp.clip(z, -TRUNCATION_SIGMAS, TRUNCATION_SIGMAS)  # float rounding at the bounds
     return jnp.where(sigma != 0.0, z * sigma, 0.0)
+
+
+def scenario_row(scenario: Any, keys: Sequence[str], validate: Callable[[Any], Any]) -> Array:
+    """A scenario as a row in ``keys`` order, from a dict (missing keys 0, unknown keys
+    ``ValueError``; Python numbers checked by ``validate``, the family's ``validate_scenario``)
+    or an array of that length: each family's ``scenario_array``."""
+    if isinstance(scenario, Mapping):
+        unknown = sorted(set(scenario) - set(keys))
+        if unknown:
+            raise ValueError(f"scenario: unknown key(s) {unknown}; known: {list(keys)}")
+        if all(isinstance(x, (int, float)) for x in scenario.values()):
+            scenario = validate(scenario)
+        return jnp.stack([_f(scenario.get(k, 0.0)) for k in keys])
+    row = jnp.asarray(scenario, _float_dtype())
+    if row.shape != (len(keys),):
+        raise ValueError(f"scenario must be ({len(keys)},) in {list(keys)} order")
+    return row
 
 
 def sample_noise_key(key: Any) -> Array:

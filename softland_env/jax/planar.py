@@ -40,6 +40,7 @@ from softland_env.jax._common import (
     _safe,
     _static_zero,
     noise_key_words,
+    scenario_row,
     sensor_normal,
     truncated_scenario,
 )
@@ -58,7 +59,7 @@ from softland_env.physics import EV_BURNOUT, EV_LEVEL, EV_STOP
 from softland_env.planar import physics as ph
 from softland_env.planar import transition as tr
 from softland_env.planar.params import KERNEL_LAYOUT, PlanarParams
-from softland_env.planar.scenario import N_SCENARIO, SCENARIO_KEYS, validate_scenario
+from softland_env.planar.scenario import SCENARIO_KEYS, validate_scenario
 
 Array = jax.Array
 
@@ -1239,19 +1240,9 @@ def sample_scenario(key: Any, params: EnvParams) -> Array:
 
 
 def scenario_array(scenario: Mapping[str, Any] | Any) -> Any:
-    """A (12,) planar scenario from a dict (missing keys 0, unknown keys ``ValueError``; Python
-    numbers checked as ``validate_scenario`` checks them) or an array."""
-    if isinstance(scenario, Mapping):
-        unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
-        if unknown:
-            raise ValueError(f"scenario: unknown key(s) {unknown}; known: {list(SCENARIO_KEYS)}")
-        if all(isinstance(x, (int, float)) for x in scenario.values()):
-            scenario = validate_scenario(scenario)
-        return jnp.stack([_f(scenario.get(k, 0.0)) for k in SCENARIO_KEYS])
-    row = jnp.asarray(scenario, _float_dtype())
-    if row.shape != (N_SCENARIO,):
-        raise ValueError(f"scenario must be ({N_SCENARIO},) in {list(SCENARIO_KEYS)} order")
-    return row
+    """A (12,) planar scenario from a dict or an array: :func:`~softland_env.jax._common.
+    scenario_row` with this family's keys and ``validate_scenario``."""
+    return scenario_row(scenario, SCENARIO_KEYS, validate_scenario)
 
 
 def landed_on_every_criterion(state: EnvState, params: EnvParams) -> Array:

@@ -39,6 +39,7 @@ from softland_env.jax._common import (
     _static_zero,
     noise_key_words,
     sample_noise_key,
+    scenario_row,
     sensor_normal,
     sensor_words,
     truncated_scenario,
@@ -61,7 +62,6 @@ _R0, _R1, _R2, _R3 = RHO_COEFFS
 ENGINE_OFF = int(tr.ENGINE_OFF)
 ENGINE_STARTING = int(tr.ENGINE_STARTING)
 ENGINE_RUNNING = int(tr.ENGINE_RUNNING)
-N_SCENARIO = len(SCENARIO_KEYS)
 
 
 # -- settings and state ---------------------------------------------------------------------------
@@ -959,19 +959,9 @@ def observe(state: EnvState, params: EnvParams) -> Array:
 
 
 def scenario_array(scenario: Mapping[str, Any] | Any) -> Any:
-    """A (7,) scenario in ``SCENARIO_KEYS`` order from a dict (missing keys 0, unknown keys
-    ``ValueError``; Python numbers checked as ``validate_scenario`` checks them) or an array."""
-    if isinstance(scenario, Mapping):
-        unknown = sorted(set(scenario) - set(SCENARIO_KEYS))
-        if unknown:
-            raise ValueError(f"scenario: unknown key(s) {unknown}; known: {list(SCENARIO_KEYS)}")
-        if all(isinstance(x, (int, float)) for x in scenario.values()):
-            scenario = validate_scenario(scenario)
-        return jnp.stack([_f(scenario.get(k, 0.0)) for k in SCENARIO_KEYS])
-    row = jnp.asarray(scenario, _float_dtype())
-    if row.shape != (N_SCENARIO,):
-        raise ValueError(f"scenario must be ({N_SCENARIO},) in {list(SCENARIO_KEYS)} order")
-    return row
+    """A (7,) scenario, ``SCENARIO_KEYS`` order, from a dict or an array: :func:`~softland_env.jax.
+    _common.scenario_row` with this family's keys and ``validate_scenario``."""
+    return scenario_row(scenario, SCENARIO_KEYS, validate_scenario)
 
 
 class SoftLanding(Environment):
