@@ -435,11 +435,12 @@ def make_evaluate(
 
 def _lane_params(cfg: JaxPPOArgs, env_params):
     """``lane_params(env_params, hp)``: the training env's params with a lane's shaping weight
-    and dispersion (the sigmas are the settings', scaled by the lane's factor over cfg's)."""
+    and dispersion (the sigmas of the training settings at dispersion 1, times the lane's
+    factor; a factor of 0 is a lane without dispersion)."""
+    _, unit = make_env(cfg.env, {**cfg.env_settings(), "dispersion_scale": 1.0})
 
     def lane_params(params, hp):
-        ratio = hp["dispersion_scale"] / cfg.dispersion_scale
-        sigma = type(params.sigma)(s * ratio for s in params.sigma)
+        sigma = type(unit.sigma)(s * hp["dispersion_scale"] for s in unit.sigma)
         return dataclasses.replace(params, shaping_weight=hp["shaping_weight"], sigma=sigma)
 
     return lane_params

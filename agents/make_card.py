@@ -354,7 +354,13 @@ def _num(x: float | None, fmt: str = ".4f") -> str:
 
 
 #: huggingface_sb3's tags (``package_to_hub``'s metadata), the env id added per card.
-HF_TAGS = ("deep-reinforcement-learning", "reinforcement-learning", "stable-baselines3")
+HF_TAGS = ("deep-reinforcement-learning", "reinforcement-learning")
+
+
+def is_numpy_policy(card: Mapping[str, Any]) -> bool:
+    """A card of an agent trained on the JAX twin: a numpy policy (agents.npz_policy), not an
+    SB3 zip."""
+    return str(card.get("file", "")).endswith(".npz")
 
 
 def front_matter(card: Mapping[str, Any]) -> str:
@@ -406,12 +412,10 @@ def front_matter(card: Mapping[str, Any]) -> str:
                 "verified": False,
             }
         )
-    # an agent trained on the JAX twin is a numpy policy (agents.npz_policy), not an SB3 zip
-    jax_trained = str(card.get("file", "")).endswith(".npz")
-    library = "jax" if jax_trained else "stable-baselines3"
+    library = "jax" if is_numpy_policy(card) else "stable-baselines3"
     meta = {
         "library_name": library,
-        "tags": [env, *HF_TAGS[:-1], library],
+        "tags": [env, *HF_TAGS, library],
         "model-index": [
             {
                 "name": card["algo"].upper(),
@@ -610,7 +614,7 @@ def card_body(card: Mapping[str, Any]) -> str:
     if card.get("seeds"):
         sd = card["seeds"]
         ev = sd["evaluation"]
-        saved = "policy.npz" if str(card.get("file", "")).endswith(".npz") else "best_model.zip"
+        saved = "policy.npz" if is_numpy_policy(card) else "best_model.zip"
         parts += [
             f"## Over {len(sd['seeds'])} seeds ({', '.join(map(str, sd['seeds']))})",
             "",
