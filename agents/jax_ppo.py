@@ -65,7 +65,9 @@ from agents.dataclass_cli import arg
 class JaxPPOArgs:
     """Every argument of a JAX PPO run (``softland train --backend jax --help`` lists them)."""
 
-    env: str = arg("SoftLanding-v0", "env id (SoftLanding-v0 or SoftLandingHard-v0)")
+    env: str = arg(
+        "SoftLanding-v0", "env id (SoftLanding-v0, SoftLandingHard-v0 or SoftLandingPlanar-v0)"
+    )
     total_steps: int = arg(4_000_000, "env steps per seed")
     n_envs: int = arg(64, "envs per seed")
     n_steps: int = arg(128, "steps per env per rollout (batch: n_envs * n_steps)")
@@ -367,9 +369,11 @@ def _push_frame(stack, obs, done):
 def make_evaluate(
     env, params, eval_sets: Mapping[float, np.ndarray], cfg: JaxPPOArgs, slots, max_steps: int
 ):
-    """A function (net params, obs stats, key) -> (P(Vk <= 2), mean fuel [kg], mean Vk [m/s]),
-    each of shape (scales,), of the deterministic policy on the scenarios of each scale ((N, 7)
-    arrays), replayed on the twin in one loop (one copy of the env in the program)."""
+    """A function (net params, obs stats, key) -> (P(success), P(Vk <= 2), mean fuel [kg], mean
+    Vk [m/s]), each of shape (scales,), of the deterministic policy on the scenarios of each scale
+    ((N, K) arrays), replayed on the twin in one loop (one copy of the env in the program).
+    Success is the twin's ``info["is_success"]``: the family's own criterion (Vk <= 2 m/s on the
+    vertical envs, every touchdown criterion on the planar one)."""
     jax = _jax()
     import jax.numpy as jnp
 
@@ -410,6 +414,7 @@ def make_evaluate(
                 "done": c["done"] | done,
                 "speed": jnp.where(landed, info["landing_speed"], c["speed"]),
                 "fuel": jnp.where(new, info["fuel_used"], c["fuel"]),
+                "success": c["success"] | (new & info["is_success"]),
             }
 
         c = {
@@ -420,12 +425,14 @@ def make_evaluate(
             "done": jnp.zeros(n, bool),
             "speed": jnp.full(n, jnp.inf),
             "fuel": jnp.zeros(n),
+            "success": jnp.zeros(n, bool),
         }
         c = jax.lax.while_loop(cond, body, c)
         speed = c["speed"]
         soft = (speed <= 2.0).astype(onehot.dtype)
         capped = jnp.where(jnp.isfinite(speed), speed, 200.0)  # not landed: counted as 200 m/s
-        return onehot @ soft, onehot @ c["fuel"], onehot @ capped
+        success = c["success"].astype(onehot.dtype)
+        return onehot @ success, onehot @ soft, onehot @ c["fuel"], onehot @ capped
 
     return evaluate
 
@@ -557,7 +564,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                     reward / jnp.sqrt(ret_rms["var"][0] + NORM_EPS), -CLIP_OBS, CLIP_OBS
                 ).astype(jnp.float32)
                 ret = jnp.where(done, 0.0, ret)
-            soft = info["terminated"] & (info["landing_speed"] <= 2.0)
+            soft = info["is_success"]  # the family's success (Vk <= 2 m/s on the vertical envs)
             r = {
                 **r,
                 "key": key,
@@ -626,11 +633,11 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             r, aux = jax.lax.scan(update, r, None, cfg.eval_every)
             key, k_ev = jax.random.split(r["key"])
             r = {**r, "key": key}
-            p_soft, fuel, speed = evaluate(r["net"], r["rms"], k_ev, hp)
-            p_lo, fuel_lo = p_soft[lo], fuel[lo]
-            worst = jnp.min(p_soft)
-            # rank (softland_env.scoring.rank_key's): worst P(Vk <= 2) over the scales, then P at
-            # x1, then less fuel; while nothing lands softly at x1, the lower mean landing speed
+            p_success, p_soft, fuel, speed = evaluate(r["net"], r["rms"], k_ev, hp)
+            p_lo, fuel_lo = p_success[lo], fuel[lo]
+            worst = jnp.min(p_success)
+            # rank (softland_env.scoring.rank_key's): worst P(success) over the scales, then P at
+            # x1, then less fuel; while nothing succeeds at x1, the lower mean landing speed
             # (a stage that never lights burns no fuel). Lexicographic: each P is a multiple of
             # 1/N, the last term within one such step.
             n_ev = cfg.eval_episodes
@@ -648,6 +655,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             )
             rec = {
                 "steps": (i + 1) * cfg.eval_every * cfg.batch_size,
+                "p_success": p_success,
                 "p_soft_2": p_soft,
                 "fuel_mean": fuel,
                 "mean": speed,
@@ -839,8 +847,9 @@ def export(
 def first_solved(
     curve: Mapping[str, Any], scale_index: int = 0, threshold: float = 0.99
 ) -> int | None:
-    """Env steps at the first evaluation with P(Vk <= 2) >= ``threshold`` (None: never)."""
-    p = np.asarray(curve["p_soft_2"])[:, scale_index]
+    """Env steps at the first evaluation with P(success) >= ``threshold`` (None: never); a curve
+    saved before P(success) was recorded has P(Vk <= 2), the vertical envs' success."""
+    p = np.asarray(curve.get("p_success", curve["p_soft_2"]))[:, scale_index]
     hit = np.nonzero(p >= threshold)[0]
     return int(np.asarray(curve["steps"])[hit[0]]) if hit.size else None
 
@@ -911,11 +920,11 @@ def train_seeds(
     validation_scales = (1.0, 3.0)
 
     def progress(done: int, out: Mapping[str, Any], wall: float) -> bool:
-        p = np.asarray(out["curve"]["p_soft_2"])[:, -1, 0]
+        p = np.asarray(out["curve"]["p_success"])[:, -1, 0]
         steps = int(np.asarray(out["curve"]["steps"])[0, -1])
         save_seeds(cfg, seeds, out, validation_scales, out_dir)
         log(
-            f"[{wall:7.0f} s] {steps:,} steps per seed: P(Vk <= 2) x1 median "
+            f"[{wall:7.0f} s] {steps:,} steps per seed: P(success) x1 median "
             f"{100 * np.median(p):.1f} %, seeds >= 99 %: {int(np.sum(p >= 0.99))} of {len(seeds)}"
         )
         return (out_dir / "STOP").exists()
@@ -950,7 +959,7 @@ def ablate(
     variants: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Every variant (default :data:`ABLATIONS`) on every seed, as lanes of one program: env
-    steps to P(Vk <= 2) >= 99 % at x1 in the program's validation, and its best figures."""
+    steps to P(success) >= 99 % at x1 in the program's validation, and its best figures."""
     variants = dict(variants or ABLATIONS)
     lanes = [(name, seed) for name in variants for seed in seeds]
     base = lane_settings(cfg, 1)
@@ -963,13 +972,13 @@ def ablate(
     out: dict[str, Any] = {"variants": {}, "compile_s": r["compile_s"], "run_s": r["run_s"]}
     for i, (name, seed) in enumerate(lanes):
         curve = seed_outputs(r["out"], i)["curve"]
-        p = np.asarray(curve["p_soft_2"])
+        p = np.asarray(curve["p_success"])
         entry = out["variants"].setdefault(name, {"settings": dict(variants[name]), "seeds": []})
         entry["seeds"].append(
             {
                 "seed": int(seed),
                 "steps_to_solve": first_solved(curve),
-                "best_p_soft_2_x1": float(p[:, 0].max()),
+                "best_p_success_x1": float(p[:, 0].max()),
                 "final_mean_x1": float(np.asarray(curve["mean"])[-1, 0]),
                 "final_train_soft_rate": float(np.asarray(curve["train_soft_rate"])[-1]),
             }

@@ -22,7 +22,10 @@ measured vx over a cycle (trapezoid of the model over the two cycles). ``k_w`` w
 the estimate is made while the stage is fast (coast and early burn) and then held.
 
 **Lateral loop.** The zero-effort-miss form toward rest on the pad: the wanted horizontal
-acceleration ``a_x = -(position_gain x / t^2 + speed_gain vx / t)``, ``t`` the predicted time to
+acceleration ``a_x = -(position_gain e / t^2 + speed_gain vx / t)``, ``e`` the distance beyond
+``aim_radius`` from the pad's centre (``sign(x) max(|x| - aim_radius, 0)``: a touchdown anywhere
+on the pad succeeds, so the loop does not spend its tilt, late in the burn, on metres that cost
+lateral speed at touchdown; the one change of 0.8.0), ``t`` the predicted time to
 touchdown (``2 h / v`` once lit; before, the coast to the predicted ignition altitude
 ``v^2 / (2 ignition_margin a_full)`` plus that burn) floored at ``min_time_to_go``; in the coast
 times ``coast_gain``. Less the air's push on the upright stage, ``-(kappa + normal_area / m) rho V
@@ -86,20 +89,21 @@ _DEG = math.pi / 180.0
 DEFAULT_GAINS: dict[str, float] = {
     "ignition_margin": DEFAULT_IGNITION_MARGIN,
     "switch_margin": TWO_PHASE_SWITCH_MARGIN,
-    "position_gain": 8.0,
-    "speed_gain": 4.07,
+    "position_gain": 8.8,
+    "speed_gain": 4.48,
     "min_time_to_go": 4.1,
-    "max_tilt": 5.83,
-    "final_tilt": 2.13,
+    "max_tilt": 6.41,
+    "final_tilt": 2.83,
     "taper_time": 1.09,
-    "coast_gain": 0.74,
-    "coast_max_tilt": 4.93,
+    "coast_gain": 0.984,
+    "coast_max_tilt": 5.42,
     "lead_time": 0.9,
-    "attitude_frequency": 2.78,
+    "attitude_frequency": 3.06,
     "attitude_damping": 0.9,
-    "max_turn_rate": 8.0,
+    "max_turn_rate": 8.8,
     "wind_forgetting": 0.99,
     "wind_feedforward": 1.0,
+    "aim_radius": 9.0,
 }
 #: Each gain's admissible range ``(low, high, low_open)`` for :func:`check_tuning`.
 GAIN_RANGES: dict[str, tuple[float, float, bool]] = {
@@ -119,6 +123,7 @@ GAIN_RANGES: dict[str, tuple[float, float, bool]] = {
     "max_turn_rate": (0.0, math.inf, True),
     "wind_forgetting": (0.0, 1.0, False),
     "wind_feedforward": (0.0, 1.0, False),
+    "aim_radius": (0.0, math.inf, False),
 }
 
 
@@ -216,6 +221,11 @@ class CascadeGuidancePolicy(BaselinePolicy):
         return decode_planar(obs, self.stage)
 
     # -- the law ---------------------------------------------------------------------------------
+
+    def aim_error(self, x: np.ndarray) -> np.ndarray:
+        """The lateral loop's position error [m]: the distance of ``x`` beyond ``aim_radius``
+        from the pad's centre, signed as ``x`` (0 inside)."""
+        return np.sign(x) * np.maximum(np.abs(x) - self.aim_radius, 0.0)
 
     def lateral_command(
         self,
@@ -342,7 +352,14 @@ class CascadeGuidancePolicy(BaselinePolicy):
         taper = np.clip(t_go / max(self.taper_time, 1e-9), 0.0, 1.0)
         limit = (self.final_tilt + (self.max_tilt - self.final_tilt) * taper) * _DEG
         th_des = self.lateral_command(
-            m.x, vx, t_go, np.where(burning, expected, 0.0), lift_slope, air_push, burning, limit
+            self.aim_error(m.x),
+            vx,
+            t_go,
+            np.where(burning, expected, 0.0),
+            lift_slope,
+            air_push,
+            burning,
+            limit,
         )
         # -- attitude loop -----------------------------------------------------------------
         w = self.attitude_frequency

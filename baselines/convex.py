@@ -429,7 +429,7 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         # last thrust direction is free, so not fed forward)
         # the cascade's loop to the pad over the plan's time left
         to_pad = super().lateral_command(
-            x, vx, time_left, thrust_accel, lift_slope, air_push, burning, max_tilt
+            self.aim_error(x), vx, time_left, thrust_accel, lift_slope, air_push, burning, max_tilt
         )
         plan_tilt = self.plan_weight * plan_tilt + (1.0 - self.plan_weight) * to_pad
         return np.where(have & ~terminal, plan_tilt, tilt)

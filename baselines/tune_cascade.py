@@ -23,6 +23,7 @@ from softland_env.planar.family import PLANAR_ENV_ID
 #: The gains searched by default, in search order: the lateral loop, the tilt bounds, the coast,
 #: the attitude loop (the vertical channel keeps the two-phase guidance's tuned margins).
 SEARCHED = (
+    "aim_radius",
     "position_gain",
     "speed_gain",
     "min_time_to_go",

@@ -337,7 +337,7 @@ def merge_reports(
 
 def ablation_report(cfg: Any, seeds: Sequence[int], command: str) -> str:
     """Run :func:`agents.jax_ppo.ablate` and write ``OUTPUT_DIR/ablation.{json,md}``: env steps
-    to P(Vk <= 2) >= 99 % at x1 (the program's validation) per variant and seed."""
+    to P(success) >= 99 % at x1 (the program's validation) per variant and seed."""
     from agents import jax_ppo
 
     run_dir = Path(cfg.output_dir).resolve()
@@ -369,9 +369,10 @@ def ablation_report(cfg: Any, seeds: Sequence[int], command: str) -> str:
         f"lanes in one program ({out['run_s']:.0f} s, compile {out['compile_s']:.0f} s, load "
         f"{out['load_average']['before']} -> {out['load_average']['after']}; {out['machine']}). "
         f"Steps to solve: the first in-program validation (200 VALIDATION scenarios at x1, every "
-        f"{cfg.eval_every} updates) with P(Vk <= 2) >= 99 %.",
+        f"{cfg.eval_every} updates) with {_success_words(cfg.env)} >= 99 %.",
         "",
-        "| variant | seeds solved | steps to solve per seed | best P(Vk <= 2) x1 per seed | "
+        f"| variant | seeds solved | steps to solve per seed | best {_success_words(cfg.env)} "
+        "x1 per seed | "
         "last mean Vk x1 [m/s] |",
         "|---|---|---|---|---|",
     ]
@@ -382,7 +383,7 @@ def ablation_report(cfg: Any, seeds: Sequence[int], command: str) -> str:
             f"| {name} | {len(solved)} of {len(per)} | "
             + ", ".join(f"{r['steps_to_solve']:,}" if r["steps_to_solve"] else "never" for r in per)
             + " | "
-            + ", ".join(f"{100 * r['best_p_soft_2_x1']:.1f} %" for r in per)
+            + ", ".join(f"{100 * r['best_p_success_x1']:.1f} %" for r in per)
             + " | "
             + ", ".join(f"{r['final_mean_x1']:.1f}" for r in per)
             + " |"
@@ -416,11 +417,16 @@ def _from_disk(seeds: Sequence[int], run_dir: Path) -> dict[str, Any]:
     return {"records": records, "compile_s": math.nan, "run_s": math.nan, "scales": scales}
 
 
+def _success_words(env_id: str) -> str:
+    """What success is on ``env_id``, for the report's text."""
+    return "P(success)" if "Planar" in env_id else "P(Vk <= 2)"
+
+
 def _curve_summary(curve: Mapping[str, Any], scales: Sequence[float]) -> dict[str, Any]:
-    p = np.asarray(curve["p_soft_2"])
+    p = np.asarray(curve.get("p_success", curve["p_soft_2"]))
     return {
         "steps": curve["steps"],
-        **{f"p_soft_2_x{s:g}": p[:, j].tolist() for j, s in enumerate(scales)},
+        **{f"p_success_x{s:g}": p[:, j].tolist() for j, s in enumerate(scales)},
         "mean_x1": np.asarray(curve["mean"])[:, 0].tolist(),
         "train_soft_rate": curve["train_soft_rate"],
     }
@@ -449,7 +455,8 @@ def format_report(report: Mapping[str, Any]) -> str:
         "",
         f"## JAX ({report['env']}; {report['machine']})",
         "",
-        f"- seeds that reached P(Vk <= 2) >= 99 % at x1 in the program's validation: "
+        f"- seeds that reached {_success_words(report['env'])} >= 99 % at x1 in the program's "
+        "validation: "
         f"{len(s['seeds'])} of {len(report['seeds'])}; failed: {s['failed'] or 'none'}",
         f"- median time to solve over all {len(report['seeds'])} seeds (a seed that never solved "
         f"counts as never): {_num(s['median_time_to_solve_s']):.1f} s, at the single-seed "
@@ -465,7 +472,7 @@ def format_report(report: Mapping[str, Any]) -> str:
         f"(load {report['load_average']['before']} -> {report['load_average']['after']})",
         "",
         "| seed | steps to solve | time to solve [s] | selected at steps | "
-        "validation P(Vk<=2) x1 | x2 | x3 |",
+        f"validation {_success_words(report['env'])} x1 | x2 | x3 |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in report["per_seed"]:
@@ -473,7 +480,7 @@ def format_report(report: Mapping[str, Any]) -> str:
         solve = f"{t['timesteps']:,} | {t['wall_s']:.1f}" if t else "never | inf"
         lines.append(
             f"| {r['seed']} | {solve} | {r['selected_at_steps']:,} | "
-            + " | ".join(f"{100 * sc[f'x{s:g}']['p_soft_2']:.1f} %" for s in (1, 2, 3))
+            + " | ".join(f"{100 * sc[f'x{s:g}']['p_success']:.1f} %" for s in (1, 2, 3))
             + " |"
         )
     return "\n".join(lines) + "\n"

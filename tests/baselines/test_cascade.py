@@ -27,7 +27,24 @@ def test_succeeds_on_validation_scenarios():
     summary = ss.evaluate(CascadeGuidancePolicy(ss.params)).summary
     assert summary["p_success"] >= SUCCESS_FLOOR
     assert summary["p_soft_vertical"] == 1.0
-    assert summary["miss_distance_mean"] < 2.0
+    assert summary["p_on_pad"] >= SUCCESS_FLOOR
+    # the loop aims anywhere within aim_radius of the centre, not at the centre
+    assert summary["miss_distance_mean"] < DEFAULT_GAINS["aim_radius"]
+
+
+def test_the_lateral_loop_aims_anywhere_within_aim_radius():
+    """Inside ``aim_radius`` the position error is 0 (no tilt asked of a stage at rest there);
+    beyond it, the distance beyond, with x's sign; at 0 the error is x itself."""
+    policy = CascadeGuidancePolicy(aim_radius=6.0)
+    x = np.array([-20.0, -6.0, -3.0, 0.0, 5.9, 8.5])
+    assert np.allclose(policy.aim_error(x), [-14.0, 0.0, 0.0, 0.0, 0.0, 2.5])
+    assert np.array_equal(CascadeGuidancePolicy(aim_radius=0.0).aim_error(x), x)
+    zero = np.zeros(2)
+    tilt = policy.lateral_command(
+        policy.aim_error(np.array([4.0, 12.0])), zero, np.full(2, 6.0), np.full(2, 30.0),
+        zero, zero, np.ones(2, bool),
+    )  # fmt: skip
+    assert tilt[0] == 0.0 and tilt[1] < 0.0  # 12 m right of the centre: lean left
 
 
 def _lateral_accel(tilt: float, *, h: float, v: float, thrust: float, mass: float) -> float:
@@ -110,7 +127,7 @@ def test_nominal_flight_lands_on_the_pad_upright():
         obs, _, terminated, truncated, info = env.step(action[0])
         done = terminated or truncated
     assert terminated and info["is_success"], info["failure"]
-    assert info["miss_distance"] < 1.0
+    assert info["miss_distance"] < policy.aim_radius  # the loop leaves alone what is inside it
     assert info["tilt"] < 2.0 and info["pitch_rate"] < 2.0
     assert info["landing_speed"] < 1.0 and info["lateral_speed"] < 0.5
 
