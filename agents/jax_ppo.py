@@ -97,6 +97,12 @@ class JaxPPOArgs:
     fuel_penalty: float = arg(0.01, "training env: reward per kg of fuel")
     bonus_speed_scale: float = arg(6.0, "training env: decay [m/s] of the landing bonus")
     shaping_weight: float = arg(0.1, "training env: weight of the potential-based shaping")
+    penalty_ramp: float = arg(
+        0.25,
+        "training env, planar only: share of the run over which the touchdown penalties (miss, "
+        "lateral speed, tilt, pitch rate) grow linearly from 0 to the env's (0: full from the "
+        "start)",
+    )
     eval_every: int = arg(12, "updates between validation evaluations")
     eval_episodes: int = arg(200, "validation scenarios per scale of each evaluation")
     float32_env: bool = arg(False, "train on the twin in float32 (parity is float64)")
@@ -121,6 +127,8 @@ class JaxPPOArgs:
             raise ValueError("n_envs * n_steps must be a multiple of --minibatch-size")
         if self.total_steps < self.batch_size:
             raise ValueError(f"--total-steps must be at least one batch ({self.batch_size})")
+        if not 0.0 <= self.penalty_ramp <= 1.0:
+            raise ValueError("--penalty-ramp must be within [0, 1]")
         if self.cpu_devices < 0:
             raise ValueError("--cpu-devices must be 0 (one per core) or a positive count")
 
@@ -282,6 +290,14 @@ def _log_prob(mean, log_std, a):
 
 
 # -- 4. what the SB3 pipeline's wrappers do, in jax.numpy -----------------------------------------
+
+#: The planar env's touchdown penalties, which ``penalty_ramp`` grows from 0 in training.
+TOUCHDOWN_PENALTIES = (
+    "miss_penalty",
+    "lateral_speed_penalty",
+    "tilt_penalty",
+    "pitch_rate_penalty",
+)
 
 #: Smallest positive command (agents.wrappers.MIN_LIT): the engine lit at minimum flow.
 MIN_LIT = 1e-6
@@ -480,6 +496,16 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     v_reset = jax.vmap(env.reset, in_axes=(0, None))
     lane_params = _lane_params(cfg, env_params)
     v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+    penalties = [f for f in TOUCHDOWN_PENALTIES if hasattr(env_params, f)]
+    ramp_periods = cfg.penalty_ramp * n_periods
+
+    def ramped(params, i):
+        """The training params of evaluation period ``i``: the touchdown penalties times the
+        ramp's share so far (1 once past ``penalty_ramp`` of the run)."""
+        if not penalties or ramp_periods <= 0:
+            return params
+        share = jnp.clip((i + 1) / ramp_periods, 0.0, 1.0)
+        return dataclasses.replace(params, **{f: getattr(params, f) * share for f in penalties})
 
     def lr_schedule(count):
         update = count // (cfg.n_epochs * n_mb)
@@ -539,9 +565,9 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     def advance(carry, hp, periods):
         """``carry`` = (runner, best) through the evaluation periods ``periods`` (their indices):
         ``eval_every`` updates, then a validation, each; returns the carry and the curve."""
-        params = lane_params(env_params, hp)
+        lane = lane_params(env_params, hp)
 
-        def env_step(r, _):
+        def env_step(r, _, params):
             key, k_a, k_s = jax.random.split(r["key"], 3)
             raw = r["stack"] if k_stack > 1 else r["obs"]
             x = _normalise(r["rms"], raw, hp["normalize_obs"])
@@ -580,8 +606,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             tr = {"x": x, "a": a, "logp": logp, "value": value, "reward": train_r, "done": done}
             return r, tr
 
-        def update(r, _):
-            r, traj = jax.lax.scan(env_step, r, None, cfg.n_steps)
+        def update(r, params):
+            r, traj = jax.lax.scan(lambda c, x: env_step(c, x, params), r, None, cfg.n_steps)
             x_last = _normalise(
                 r["rms"], r["stack"] if k_stack > 1 else r["obs"], hp["normalize_obs"]
             )
@@ -630,7 +656,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
 
         def period(carry, i):
             r, best = carry
-            r, aux = jax.lax.scan(update, r, None, cfg.eval_every)
+            params = ramped(lane, i)
+            r, aux = jax.lax.scan(lambda c, _: update(c, params), r, None, cfg.eval_every)
             key, k_ev = jax.random.split(r["key"])
             r = {**r, "key": key}
             p_success, p_soft, fuel, speed = evaluate(r["net"], r["rms"], k_ev, hp)

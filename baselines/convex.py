@@ -172,6 +172,9 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
                     tf,
                     ext,
                     cos_cone=math.cos(math.radians(self.cone)),
+                    # the plan may end anywhere within aim_radius of the centre, as the
+                    # cascade's loop aims (no effect on a vertical-only plan: x = 0)
+                    radius=self.aim_radius,
                     max_flow=cap,
                     time_limit=self.deadline,
                 )
@@ -341,6 +344,9 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         if self._frame is None:
             return tilt
         m, memory = self._frame
+        # ``x`` is the cascade's aim error (the distance beyond aim_radius); the plan works on
+        # the measured position
+        x_aim, x = x, m.x
         s = self.stage
         dt = s.dt
         lit = memory[:, M_LIT] > 0
@@ -429,7 +435,7 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         # last thrust direction is free, so not fed forward)
         # the cascade's loop to the pad over the plan's time left
         to_pad = super().lateral_command(
-            self.aim_error(x), vx, time_left, thrust_accel, lift_slope, air_push, burning, max_tilt
+            x_aim, vx, time_left, thrust_accel, lift_slope, air_push, burning, max_tilt
         )
         plan_tilt = self.plan_weight * plan_tilt + (1.0 - self.plan_weight) * to_pad
         return np.where(have & ~terminal, plan_tilt, tilt)
