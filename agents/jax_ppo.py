@@ -388,13 +388,19 @@ def make_evaluate(
     """A function (net params, obs stats, key) -> (P(success), P(Vk <= 2), mean fuel [kg], mean
     Vk [m/s]), each of shape (scales,), of the deterministic policy on the scenarios of each scale
     ((N, K) arrays), replayed on the twin in one loop (one copy of the env in the program).
-    Success is the twin's ``info["is_success"]``: the family's own criterion (Vk <= 2 m/s on the
-    vertical envs, every touchdown criterion on the planar one)."""
+    Episode ``i`` of each scale flies the harness's noise of episode ``i`` (the gusts, on the
+    planar env), so the figures are the harness's. Success is the twin's ``info["is_success"]``:
+    the family's own criterion (Vk <= 2 m/s on the vertical envs, every touchdown criterion on
+    the planar one)."""
     jax = _jax()
     import jax.numpy as jnp
 
+    from softland_env.jax._common import harness_noise_keys
+
     arrays = [np.asarray(a) for a in eval_sets.values()]
     sc = jnp.asarray(np.concatenate(arrays))
+    # each set's episode i flies the harness's noise and gusts of episode i (planar: the gusts)
+    noise = jnp.asarray(np.concatenate([harness_noise_keys(len(a)) for a in arrays]))
     which = np.concatenate([np.full(len(a), j) for j, a in enumerate(arrays)])
     onehot = jnp.asarray(np.eye(len(arrays))[which].T / np.array([len(a) for a in arrays])[:, None])
     n = sc.shape[0]
@@ -402,7 +408,7 @@ def make_evaluate(
 
     def evaluate(net, rms, key, hp):
         keys = jax.random.split(key, n)
-        obs, state = jax.vmap(env.reset_scenario, in_axes=(0, 0, None))(keys, sc, params)
+        obs, state = jax.vmap(env.reset_scenario, in_axes=(0, 0, None, 0))(keys, sc, params, noise)
         obs = obs.astype(jnp.float32)
         stack = _push_frame(
             jnp.zeros((n, obs.shape[-1] * k_stack), jnp.float32), obs, jnp.ones(n, bool)
@@ -469,6 +475,20 @@ def _lane_params(cfg: JaxPPOArgs, env_params):
     return lane_params
 
 
+def ramp_penalties(params, period, ramp_periods: float):
+    """The training params of evaluation period ``period`` (from 0; traced or not): the
+    touchdown penalties (:data:`TOUCHDOWN_PENALTIES`, where the env has them) times
+    ``min(1, (period + 1) / ramp_periods)``; ``params`` as they are where ``ramp_periods`` <= 0
+    or the env has none (the vertical envs)."""
+    import jax.numpy as jnp
+
+    penalties = [f for f in TOUCHDOWN_PENALTIES if hasattr(params, f)]
+    if not penalties or ramp_periods <= 0:
+        return params
+    share = jnp.clip((period + 1) / ramp_periods, 0.0, 1.0)
+    return dataclasses.replace(params, **{f: getattr(params, f) * share for f in penalties})
+
+
 def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.ndarray], slots):
     """``train(key, hp) -> outputs`` for one seed, pure: jit it, or vmap it over seeds first."""
     jax = _jax()
@@ -496,16 +516,9 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     v_reset = jax.vmap(env.reset, in_axes=(0, None))
     lane_params = _lane_params(cfg, env_params)
     v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
-    penalties = [f for f in TOUCHDOWN_PENALTIES if hasattr(env_params, f)]
-    ramp_periods = cfg.penalty_ramp * n_periods
 
     def ramped(params, i):
-        """The training params of evaluation period ``i``: the touchdown penalties times the
-        ramp's share so far (1 once past ``penalty_ramp`` of the run)."""
-        if not penalties or ramp_periods <= 0:
-            return params
-        share = jnp.clip((i + 1) / ramp_periods, 0.0, 1.0)
-        return dataclasses.replace(params, **{f: getattr(params, f) * share for f in penalties})
+        return ramp_penalties(params, i, cfg.penalty_ramp * n_periods)
 
     def lr_schedule(count):
         update = count // (cfg.n_epochs * n_mb)
@@ -1025,6 +1038,7 @@ __all__ = [
     "init_network",
     "make_env",
     "make_train",
+    "ramp_penalties",
     "network",
     "run",
     "throughput",

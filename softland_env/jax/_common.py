@@ -52,6 +52,23 @@ def noise_key_words(key: int) -> np.ndarray:
     return np.array([key & 0xFFFFFFFF, key >> 32], dtype=np.uint32)
 
 
+def harness_noise_keys(n: int, noise_seed: int = 0) -> np.ndarray:
+    """The noise keys, as (n, 2) uint32 words, of the harness's episodes ``0..n-1``
+    (:func:`softland_env.harness.evaluate`: episode ``i`` flies the noise of an env reset with
+    ``seed=noise_seed + i``), so that the twin replays a scenario set with the harness's very
+    sensor noise and gusts."""
+    from gymnasium.utils import seeding
+
+    from softland_env.batch import draw_noise_key
+
+    return np.stack(
+        [
+            noise_key_words(draw_noise_key(seeding.np_random(noise_seed + i)[0]))
+            for i in range(int(n))
+        ]
+    ).reshape(-1, 2)
+
+
 def _mix32(x: Any) -> Any:
     """Mirrors :func:`softland_env.transition._mix32` (Wellons' lowbias32) in uint32, whose
     wrap-around is the numba function's ``& 0xFFFFFFFF``."""

@@ -198,3 +198,47 @@ def test_the_training_program_makes_no_lapack_call():
         text = jax.jit(jax.vmap(train)).lower(keys, J.lane_settings(cfg, 2)).as_text()
     assert not re.search(r"custom_call @lapack", text)
     assert "stablehlo.while" in text  # the program was lowered whole
+
+
+def test_the_planar_touchdown_penalties_ramp_from_zero():
+    _, planar = J.make_env("SoftLandingPlanar-v0")
+    early = J.ramp_penalties(planar, 0, 4.0)
+    late = J.ramp_penalties(planar, 3, 4.0)
+    for name in J.TOUCHDOWN_PENALTIES:
+        assert float(getattr(early, name)) == pytest.approx(0.25 * float(getattr(planar, name)))
+        assert float(getattr(late, name)) == pytest.approx(float(getattr(planar, name)))
+        again = float(getattr(J.ramp_penalties(planar, 9, 4.0), name))
+        assert again == pytest.approx(float(getattr(planar, name)))
+    assert early.fuel_penalty == planar.fuel_penalty  # the rest of the reward as it is
+    assert J.ramp_penalties(planar, 0, 0.0) is planar
+    _, vertical = J.make_env("SoftLanding-v0")
+    assert J.ramp_penalties(vertical, 0, 4.0) is vertical  # no touchdown penalties there
+    with pytest.raises(ValueError, match="penalty-ramp"):
+        J.JaxPPOArgs(penalty_ramp=1.5)
+
+
+@pytest.mark.slow
+def test_a_planar_run_validates_on_the_familys_success_as_the_harness_scores(tmp_path):
+    """A real (tiny) run on SoftLandingPlanar-v0: the program's own validation figures of the
+    policy it kept are what the harness measures flying the exported numpy policy on the same
+    validation scenarios (P(success) on every criterion, the mean landing speed)."""
+    from softland_env.harness import ScenarioSet
+
+    cfg = J.JaxPPOArgs(
+        env="SoftLandingPlanar-v0", total_steps=2048, n_envs=16, n_steps=64,
+        minibatch_size=512, n_epochs=1, hidden=16, eval_every=1, eval_episodes=16,
+        output_dir=str(tmp_path),
+    )  # fmt: skip
+    out = J.train_seeds(cfg, [0], log=lambda _line: None)
+    rec = out["records"][0]
+    curve = rec["curve"]
+    assert {"p_success", "p_soft_2", "mean"} <= set(curve) and len(curve["steps"]) == 2
+    policy = load_npz(rec["model"])
+    assert policy.layers[-1][0].shape[1] == 3 and policy.action_transform == "lit_throttle"
+    kept = curve["steps"].index(rec["selected_at_steps"])
+    result = ScenarioSet("SoftLandingPlanar-v0", 16, "validation", bounds=False).evaluate(policy)
+    assert result.summary["p_success"] == pytest.approx(curve["p_success"][kept][0])
+    speed = np.asarray(result.records["landing_speed"], dtype=float)
+    landed = np.isfinite(speed) & (speed >= 0)
+    capped = np.where(landed, speed, 200.0).mean()
+    assert capped == pytest.approx(curve["mean"][kept][0], rel=1e-4)
