@@ -26,7 +26,12 @@ What makes PPO learn this env from scratch is carried over from the SB3 recipe
 - **3x the study's dispersion in training** (the SB3 recipe trains at 2x): the validation's x3
   scenarios are then inside the training distribution;
 - running **observation normalisation** and **reward scaling** (SB3's VecNormalize), off by
-  default as in the recipe (the observation is already of order one).
+  default as in the recipe (the observation is already of order one);
+- on SoftLandingPlanar-v0, **the touchdown penalties ramped** (``penalty_ramp``, 0.25): the miss,
+  lateral-speed, tilt and pitch-rate penalties grow from 0 to the env's over the first quarter of
+  the run. At full weight from the start, a policy that lights at a random moment drifts 100 m
+  and more before it lands and scores below one that never lights (-46 against -23 per episode
+  for the initial policy at 3x dispersion), and 7 of 8 seeds had not lit by 2.4M steps.
 
 All seeds' lanes are split over the process's devices (:func:`use_cpu_devices`: one CPU device
 per core, so that a program of 16 seeds runs on both cores of a 2-core machine; on a GPU, its
@@ -38,8 +43,10 @@ is never reached by this stage (it cannot hover), so truncation is treated as an
 
 Each seed is validated inside the program every ``eval_every`` updates on the VALIDATION
 scenarios of the harness (:class:`softland_env.harness.ScenarioSet`, 200 at x1 and x3, as the SB3
-pipeline's periodic evaluation), replayed on the JAX twin with ``reset_scenario``; the best
-evaluation's parameters are kept (rank: worst P(Vk <= 2) over x1, x3, then x1, then fuel). The
+pipeline's periodic evaluation), replayed on the JAX twin with ``reset_scenario`` and the
+harness's noise and gusts of each episode; the best evaluation's parameters are kept (rank: worst
+P(success) over x1, x3, then x1, then fuel; success is the family's: Vk <= 2 m/s on the vertical
+envs, every touchdown criterion on the planar one). The
 result is saved as a numpy policy (:mod:`agents.npz_policy`), which the harness flies with no JAX.
 """
 

@@ -74,7 +74,7 @@ BASELINES: tuple[Baseline, ...] = (
     ),
     Baseline(
         "cascade-guidance",
-        "ours: cascade, lateral ZEM",
+        "ours: cascade, lateral ZEM aimed within aim_radius of the centre",
         CascadeGuidancePolicy,
         family="planar",
         tunable=True,

@@ -562,8 +562,14 @@ def ship(report: Mapping[str, Any], name: str, stem: str | None = None) -> dict[
             f"shaping (weight {args['shaping_weight']}), on a training env of "
             f"{args['dispersion_scale']}x the study's dispersion, fuel_penalty "
             f"{args['fuel_penalty']} per kg and bonus_speed_scale {args['bonus_speed_scale']} "
-            f"m/s; entropy coefficient {args['ent_coef']}. Model selection on VALIDATION "
-            "scenarios only; the test set is scored here, once."
+            f"m/s; entropy coefficient {args['ent_coef']}"
+            + (
+                f"; the touchdown penalties grown from 0 over the first {args['penalty_ramp']:g} "
+                "of the run (penalty_ramp)"
+                if "Planar" in env_id and args.get("penalty_ramp")
+                else ""
+            )
+            + ". Model selection on VALIDATION scenarios only; the test set is scored here, once."
         ),
     }
     (PRETRAINED_DIR / f"{stem}.json").write_text(json.dumps(strict_json(card), indent=2) + "\n")
