@@ -145,6 +145,7 @@ def test_available_lists_shipped_agents() -> None:
         "ppo-imitation",
         "ppo-jax",
         "ppo-jax-hard",
+        "ppo-jax-planar",
         "ppo-planar",
         "ppo-scratch",
         "sac",
