@@ -25,7 +25,7 @@ the estimate is made while the stage is fast (coast and early burn) and then hel
 acceleration ``a_x = -(position_gain e / t^2 + speed_gain vx / t)``, ``e`` the distance beyond
 ``aim_radius`` from the pad's centre (``sign(x) max(|x| - aim_radius, 0)``: a touchdown anywhere
 on the pad succeeds, so the loop does not spend its tilt, late in the burn, on metres that cost
-lateral speed at touchdown; the one change of 0.8.0), ``t`` the predicted time to
+lateral speed at touchdown; new in 0.8.0), ``t`` the predicted time to
 touchdown (``2 h / v`` once lit; before, the coast to the predicted ignition altitude
 ``v^2 / (2 ignition_margin a_full)`` plus that burn) floored at ``min_time_to_go``; in the coast
 times ``coast_gain``. Less the air's push on the upright stage, ``-(kappa + normal_area / m) rho V

@@ -195,6 +195,13 @@ def draw_noise_key(rng: np.random.Generator) -> int:
     return int(rng.integers(1, NOISE_KEY_BOUND))
 
 
+def seed_noise_key(seed: int) -> int:
+    """The noise key of a single env reset with ``seed`` on an explicit scenario (no scenario is
+    drawn, so the key is the generator's first draw): what the harness gives its episode with
+    that noise seed."""
+    return draw_noise_key(seeding.np_random(int(seed))[0])
+
+
 def initial_rows(
     family: EnvFamily,
     cfg: np.ndarray,
@@ -461,7 +468,7 @@ class EnvBatch:
             if noise_seeds is None or len(noise_seeds) != self.num_envs:
                 raise ValueError(f"noisy sensors need {self.num_envs} noise seeds")
             for i, seed in enumerate(noise_seeds):
-                keys[i] = draw_noise_key(seeding.np_random(int(seed))[0])
+                keys[i] = seed_noise_key(seed)
         self._fill(np.arange(self.num_envs), rows, np.zeros(self.num_envs, dtype=np.bool_), keys)
 
     def _fill(

@@ -57,16 +57,10 @@ def harness_noise_keys(n: int, noise_seed: int = 0) -> np.ndarray:
     (:func:`softland_env.harness.evaluate`: episode ``i`` flies the noise of an env reset with
     ``seed=noise_seed + i``), so that the twin replays a scenario set with the harness's very
     sensor noise and gusts."""
-    from gymnasium.utils import seeding
+    from softland_env.batch import seed_noise_key
 
-    from softland_env.batch import draw_noise_key
-
-    return np.stack(
-        [
-            noise_key_words(draw_noise_key(seeding.np_random(noise_seed + i)[0]))
-            for i in range(int(n))
-        ]
-    ).reshape(-1, 2)
+    keys = [noise_key_words(seed_noise_key(noise_seed + i)) for i in range(int(n))]
+    return np.stack(keys).reshape(-1, 2)
 
 
 def _mix32(x: Any) -> Any:
