@@ -569,6 +569,18 @@ def ship(report: Mapping[str, Any], name: str, stem: str | None = None) -> dict[
                 if "Planar" in env_id and args.get("penalty_ramp")
                 else ""
             )
+            + (
+                f"; the network sees the last {args['frame_stack']} observations side by side "
+                "(frame_stack)"
+                if int(args.get("frame_stack") or 1) > 1
+                else ""
+            )
+            + (
+                f"; the seeds trained in {len(report['parts'])} programs of the same settings, "
+                "pooled into one report (--merge)"
+                if report.get("parts")
+                else ""
+            )
             + ". Model selection on VALIDATION scenarios only; the test set is scored here, once."
         ),
     }
