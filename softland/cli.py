@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -308,42 +309,47 @@ def cmd_reproduce(args: argparse.Namespace, command: str) -> int:
 
 
 def cmd_leaderboard(args: argparse.Namespace, command: str) -> int:
-    from softland.leaderboard import run_leaderboard, terminal_table, write_outputs
+    from softland.leaderboard import leaderboard_sections, terminal_table, write_outputs
 
     for path in args.policy or []:
         if not Path(path).exists():
             raise UserError(f"--policy {path!r}: no such file")
     _check_output_dir(args.output_dir, "--output-dir")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {args.workers}")
     scales = tuple(args.scales)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    computed = leaderboard_sections(
+        list(args.env),
+        workers=workers,
+        progress=not args.no_progress,
+        episodes=args.episodes,
+        scales=scales,
+        extra_paths=args.policy,
+        include_agents=not args.no_agents,
+        frontier=not args.no_frontier,
+    )
     sections = {}
-    for env_id in args.env:
-        ranked = run_leaderboard(
-            episodes=args.episodes,
-            scales=scales,
-            extra_paths=args.policy,
-            include_agents=not args.no_agents,
-            progress=not args.no_progress,
-            env_id=env_id,
-        )
+    frontiers = {}
+    for env_id, (ranked, frontier) in computed.items():
         if not ranked:  # a registered env no baseline, agent or --policy flies: no section
             print(f"softland leaderboard: no policy for {env_id}; left out", file=sys.stderr)
             continue
         sections[env_id] = ranked
+        if frontier is not None:
+            frontiers[env_id] = frontier
     if not sections:
         raise UserError("no policy to rank in any of the envs asked for")
-    from baselines import frontier_policies
-    from softland.leaderboard import guidance_frontier
-
-    frontiers = {
-        env_id: guidance_frontier(
-            entries, env_id, episodes=args.episodes, progress=not args.no_progress
-        )
-        for env_id, entries in sections.items()
-        if frontier_policies(env_id) and not args.no_frontier
-    }
     paths = write_outputs(sections, scales, args.output_dir, args.episodes, command, frontiers)
     for env_id, entries in sections.items():
         print(f"\n{env_id}\n" + terminal_table(entries, scales, env_id))
+    # where the main job's time goes: each policy's flights at every scale, then the frontier
+    for env_id, entries in sections.items():
+        costs = sorted(((e.seconds, e.name) for e in entries if e.seconds > 0), reverse=True)
+        spent = ", ".join(f"{name} {sec:.1f}" for sec, name in costs)
+        frontier = frontiers.get(env_id)
+        extra = f"; frontier {frontier.seconds:.1f}" if frontier is not None else ""
+        print(f"{env_id} seconds: {spent}{extra}", file=sys.stderr)
     print("\nwrote " + ", ".join(str(p) for p in paths.values()))
     return 0
 
@@ -458,6 +464,13 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--output-dir", default="results")
     lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
     lb.add_argument("--no-progress", action="store_true")
+    lb.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes, one env each (default: one per CPU core; 1: all in this process; "
+        "the figures are the same)",
+    )
     lb.add_argument(
         "--no-frontier",
         action="store_true",

@@ -237,6 +237,8 @@ class Frontier:
     vertical: bool = True
     #: policies not flown here: too costly for the curves' scenario count (Baseline.max_episodes)
     left_out: list[str] = field(default_factory=list)
+    #: wall time of the sweep and of the other policies' flights [s]
+    seconds: float = 0.0
 
     @property
     def fuel_names(self) -> tuple[str, str, str, str]:
@@ -276,6 +278,7 @@ def guidance_frontier(
     :func:`baselines.frontier_policies`: "guidance" and "two-phase-guidance" on v0, the filtered
     ones on Hard, where the plain guidance does not land) on the VALIDATION set (never the test
     set), and fly every other ranked policy of ``entries`` on the same scenarios."""
+    start = time.perf_counter()
     if classical is None:
         classical = frontier_policies(env_id)
     elif isinstance(classical, str):
@@ -327,7 +330,130 @@ def guidance_frontier(
         bar.close()
     key = fuel_key[0] if fuel_key else "fuel_same_speed_ratio"
     vertical = family_of_id(env_id).name == "vertical"
-    return Frontier(curves, points, episodes, fuel_key=key, vertical=vertical, left_out=left_out)
+    return Frontier(
+        curves,
+        points,
+        episodes,
+        fuel_key=key,
+        vertical=vertical,
+        left_out=left_out,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def ranking_section(
+    env_id: str,
+    episodes: int = DEFAULT_EPISODES,
+    scales: tuple[float, ...] = DEFAULT_SCALES,
+    extra_paths: list[str] | None = None,
+    include_agents: bool = True,
+    progress: bool = False,
+) -> list[Entry]:
+    """:func:`run_leaderboard` of one env, its entries without their policies (only their
+    figures), so that a section computed in a worker process travels back to the one that
+    writes the files."""
+    ranked = run_leaderboard(
+        episodes=episodes,
+        scales=scales,
+        extra_paths=extra_paths,
+        include_agents=include_agents,
+        progress=progress,
+        env_id=env_id,
+    )
+    for entry in ranked:
+        entry.policy = None
+        entry.scenario_transform = None
+    return ranked
+
+
+def frontier_section(
+    env_id: str,
+    episodes: int = DEFAULT_EPISODES,
+    extra_paths: list[str] | None = None,
+    include_agents: bool = True,
+    progress: bool = False,
+) -> Frontier | None:
+    """:func:`guidance_frontier` of one env over the leaderboard's own entries
+    (:func:`default_entries`), or None where the env has no frontier policies."""
+    if not frontier_policies(env_id):
+        return None
+    params = env_params(env_id)
+    entries = default_entries(extra_paths, include_agents, params, env_id)
+    return guidance_frontier(entries, env_id, episodes=episodes, progress=progress)
+
+
+#: Threads per worker process: the workers are the parallelism (one core each).
+_WORKER_THREADS = {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def leaderboard_sections(
+    env_ids: list[str],
+    workers: int = 1,
+    progress: bool = False,
+    episodes: int = DEFAULT_EPISODES,
+    scales: tuple[float, ...] = DEFAULT_SCALES,
+    extra_paths: list[str] | None = None,
+    include_agents: bool = True,
+    frontier: bool = True,
+) -> dict[str, tuple[list[Entry], Frontier | None]]:
+    """Each env's ranked entries (:func:`ranking_section`) and frontier (:func:`frontier_section`,
+    None where it has none or ``frontier`` is off), in ``env_ids``' order: in this process
+    (``workers`` 1) or as separate jobs (an env's ranking, an env's frontier) over up to
+    ``workers`` spawned processes. The figures are the same either way: every flight is seeded
+    by its scenario set (convex-guidance's wall-clock deadline is the one thing a loaded
+    machine could change; its misses are counted)."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    common = {"episodes": episodes, "extra_paths": extra_paths, "include_agents": include_agents}
+    jobs: list[tuple[str, str, Any, dict[str, Any]]] = [
+        (env_id, "ranking", ranking_section, {**common, "scales": scales}) for env_id in env_ids
+    ]
+    if frontier:
+        jobs += [(env_id, "frontier", frontier_section, common) for env_id in env_ids]
+    workers = min(workers, len(jobs))
+    done: dict[tuple[str, str], Any] = {}
+    if workers <= 1:
+        for env_id, part, job, kwargs in jobs:
+            done[env_id, part] = job(env_id, progress=progress, **kwargs)
+    else:
+        import multiprocessing
+        import os
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        saved = {k: os.environ.get(k) for k in _WORKER_THREADS}
+        os.environ.update(_WORKER_THREADS)  # the spawned workers read them at start
+        try:
+            context = multiprocessing.get_context("spawn")  # no fork of a process with threads
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                futures = {
+                    pool.submit(job, env_id, **kwargs): (env_id, part)
+                    for env_id, part, job, kwargs in jobs
+                }
+                bar = None
+                if progress:
+                    from tqdm.auto import tqdm
+
+                    bar = tqdm(total=len(futures), desc=f"leaderboard ({workers} workers)")
+                for future in as_completed(futures):
+                    done[futures[future]] = future.result()
+                    if bar is not None:
+                        bar.update(1)
+                if bar is not None:
+                    bar.close()
+        finally:
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+    out = {}
+    for env_id in env_ids:
+        ranked, curves = done[env_id, "ranking"], done.get((env_id, "frontier"))
+        if curves is not None:  # its policies in the ranking's order, as the tables list them
+            order = {e.name: i for i, e in enumerate(ranked)}
+            curves.points.sort(key=lambda point: order.get(point[0], len(order)))
+        out[env_id] = (ranked, curves)
+    return out
 
 
 def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") -> str:
