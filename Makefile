@@ -25,10 +25,10 @@ imports:  # the layers: softland > agents > baselines > softland_env
 	$(BIN)/lint-imports
 
 test:  # the whole suite, slow training runs included (the README's command)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n 2 tests
 
 test-fast:  # without the real training runs
-	$(PY) -m pytest -q tests -m "not slow"
+	$(PY) -m pytest -q -n 2 tests -m "not slow"
 
 bench:  # throughput figures (a few minutes; BENCH_ARGS=--quick for a short run)
 	$(PY) benchmarks/bench_throughput.py $(BENCH_ARGS)

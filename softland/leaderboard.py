@@ -382,6 +382,12 @@ def frontier_section(
     return guidance_frontier(entries, env_id, episodes=episodes, progress=progress)
 
 
+def _known_when_spawned(env_id: str) -> bool:
+    """Whether a fresh interpreter knows ``env_id`` on importing softland: its family is one of
+    the package's own (registered by ``softland_env``'s import), not one registered at run time."""
+    return family_of_id(env_id).params_class.__module__.startswith("softland_env.")
+
+
 #: Threads per worker process: the workers are the parallelism (one core each).
 _WORKER_THREADS = {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -410,7 +416,11 @@ def leaderboard_sections(
     ]
     if frontier:
         jobs += [(env_id, "frontier", frontier_section, common) for env_id in env_ids]
-    workers = min(workers, len(jobs))
+    # a family registered at run time (a user's, a test's) is unknown to a fresh interpreter:
+    # its jobs run here
+    spread = [j for j in jobs if _known_when_spawned(j[0])]
+    here = [j for j in jobs if not _known_when_spawned(j[0])]
+    workers = min(workers, len(spread))
     done: dict[tuple[str, str], Any] = {}
     if workers <= 1:
         for env_id, part, job, kwargs in jobs:
@@ -427,8 +437,10 @@ def leaderboard_sections(
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 futures = {
                     pool.submit(job, env_id, **kwargs): (env_id, part)
-                    for env_id, part, job, kwargs in jobs
+                    for env_id, part, job, kwargs in spread
                 }
+                for env_id, part, job, kwargs in here:  # while the workers fly theirs
+                    done[env_id, part] = job(env_id, **kwargs)
                 bar = None
                 if progress:
                     from tqdm.auto import tqdm
