@@ -94,15 +94,12 @@ class ResidualAgent:
         self.model, self.base = model, base
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.asarray(observation, np.float64)
-        n = obs.shape[0]
-        if state is None or np.shape(state)[0] != n:
-            state = self.base.initial_memory(n)
-        elif episode_start is not None and np.any(episode_start):
-            state = np.array(state, copy=True)
-            state[np.asarray(episode_start, bool)] = self.base.initial_memory(1)[0]
-        residual, _ = self.model.predict(obs.astype(np.float32), deterministic=True)
-        return self.base.with_residual(obs, state, residual).astype(np.float32), state
+        residual, _ = self.model.predict(np.asarray(observation, np.float32), deterministic=True)
+        self.base.residual = np.clip(np.asarray(residual, np.float64), -1.0, 1.0)
+        try:  # the cascade's own predict: its memory reset at episode starts
+            return self.base.predict(observation, state, episode_start, deterministic)
+        finally:
+            self.base.residual = None
 
 
 def validation(model: PPO, base_args: tuple[float, float], n: int = 300) -> dict:

@@ -468,8 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=int,
         default=None,
-        help="processes, one env each (default: one per CPU core; 1: all in this process; "
-        "the figures are the same)",
+        help="processes the envs' rankings and frontiers are spread over, a job each (default: "
+        "one per CPU core; 1: all in this process; the files are the same)",
     )
     lb.add_argument(
         "--no-frontier",
