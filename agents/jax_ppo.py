@@ -104,6 +104,18 @@ class JaxPPOArgs:
     fuel_penalty: float = arg(0.01, "training env: reward per kg of fuel")
     bonus_speed_scale: float = arg(6.0, "training env: decay [m/s] of the landing bonus")
     shaping_weight: float = arg(0.1, "training env: weight of the potential-based shaping")
+    success_bonus: float = arg(
+        0.0,
+        "training reward added at a touchdown that meets every success criterion (the twin's "
+        "info['is_success']: on the planar env Vk, lateral speed, pad, tilt and pitch rate at "
+        "once); 0: the env's reward alone",
+    )
+    success_margin: float = arg(
+        1.0,
+        "training env: the success bonus's criteria are the env's limits times this (0.8: Vk "
+        "<= 1.6 m/s, lateral speed <= 0.8 m/s, miss <= 8 m, tilt and pitch rate <= 4); the "
+        "validation keeps the env's own",
+    )
     penalty_ramp: float = arg(
         0.25,
         "training env, planar only: share of the run over which the touchdown penalties (miss, "
@@ -134,6 +146,10 @@ class JaxPPOArgs:
             raise ValueError("n_envs * n_steps must be a multiple of --minibatch-size")
         if self.total_steps < self.batch_size:
             raise ValueError(f"--total-steps must be at least one batch ({self.batch_size})")
+        if not math.isfinite(self.success_bonus) or self.success_bonus < 0:
+            raise ValueError("--success-bonus must be a finite number >= 0")
+        if not 0.0 < self.success_margin <= 1.0:
+            raise ValueError("--success-margin must be within (0, 1]")
         if not 0.0 <= self.penalty_ramp <= 1.0:
             raise ValueError("--penalty-ramp must be within [0, 1]")
         if self.cpu_devices < 0:
@@ -482,6 +498,37 @@ def _lane_params(cfg: JaxPPOArgs, env_params):
     return lane_params
 
 
+def training_reward(reward, is_success, success_bonus: float):
+    """The reward PPO learns from (float32): the env's, plus ``success_bonus`` at each touchdown
+    that meets every success criterion. The env's touchdown penalties are linear in each error;
+    the success rate is a step at each criterion's limit, which the bonus rewards as such."""
+    import jax.numpy as jnp
+
+    return (reward + success_bonus * is_success.astype(reward.dtype)).astype(jnp.float32)
+
+
+#: The twins' success criteria (the limits ``info["is_success"]`` reads) that
+#: ``success_margin`` tightens in training: Vk [m/s] and, on the planar twin, lateral speed
+#: [m/s], miss [m], tilt [deg] and pitch rate [deg/s].
+SUCCESS_CRITERIA = (
+    "soft_landing_speed",
+    "max_lateral_speed",
+    "pad_radius",
+    "max_tilt",
+    "max_pitch_rate",
+)
+
+
+def tighten_criteria(params, margin: float):
+    """``params`` with each of :data:`SUCCESS_CRITERIA` the twin has times ``margin`` (the
+    training env's: its ``is_success`` then pays the bonus with room to spare under the env's
+    limits); ``params`` as they are at a margin of 1."""
+    if margin == 1.0:
+        return params
+    fields = [f for f in SUCCESS_CRITERIA if hasattr(params, f)]
+    return dataclasses.replace(params, **{f: getattr(params, f) * margin for f in fields})
+
+
 def ramp_penalties(params, period, ramp_periods: float):
     """The training params of evaluation period ``period`` (from 0; traced or not): the
     touchdown penalties (:data:`TOUCHDOWN_PENALTIES`, where the env has them) times
@@ -599,7 +646,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                 jax.random.split(k_s, cfg.n_envs), r["env_state"], env_a, params
             )
             obs = obs.astype(jnp.float32)
-            reward = reward.astype(jnp.float32)
+            soft = info["is_success"]  # the family's success (Vk <= 2 m/s on the vertical envs)
+            reward = training_reward(reward, soft, cfg.success_bonus)
             stack = _push_frame(r["stack"], obs, done)
             rms = _rms_update(r["rms"], stack if k_stack > 1 else obs)
             ret, ret_rms, train_r = r["ret"], r["ret_rms"], reward
@@ -610,7 +658,6 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                     reward / jnp.sqrt(ret_rms["var"][0] + NORM_EPS), -CLIP_OBS, CLIP_OBS
                 ).astype(jnp.float32)
                 ret = jnp.where(done, 0.0, ret)
-            soft = info["is_success"]  # the family's success (Vk <= 2 m/s on the vertical envs)
             r = {
                 **r,
                 "key": key,
@@ -740,6 +787,7 @@ def build(cfg: JaxPPOArgs):
     """The compiled-to-be program of many seeds: ``(jit(vmap(train)), eval_scales)``; it takes
     ``(keys, hp)``, one row of each per seed (:func:`lane_settings`)."""
     env, params = make_env(cfg.env, cfg.env_settings())
+    params = tighten_criteria(params, cfg.success_margin)
     _, eval_params = make_env(cfg.env)  # scored on the env's own settings, as the harness does
     sets = validation_scenarios(cfg.env, cfg.eval_episodes)
     slots = {**env_slots(cfg.env), "eval_params": eval_params}

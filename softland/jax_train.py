@@ -570,6 +570,19 @@ def ship(report: Mapping[str, Any], name: str, stem: str | None = None) -> dict[
                 else ""
             )
             + (
+                f"; a training bonus of {args['success_bonus']:g} per touchdown meeting every "
+                "success criterion"
+                + (
+                    f", the criteria tightened to {args.get('success_margin', 1.0):g} of the "
+                    "env's limits (success_margin; the validation keeps the env's own)"
+                    if float(args.get("success_margin", 1.0)) != 1.0
+                    else ""
+                )
+                + " (success_bonus)"
+                if float(args.get("success_bonus") or 0.0) > 0
+                else ""
+            )
+            + (
                 f"; the network sees the last {args['frame_stack']} observations side by side "
                 "(frame_stack)"
                 if int(args.get("frame_stack") or 1) > 1

@@ -242,3 +242,57 @@ def test_a_planar_run_validates_on_the_familys_success_as_the_harness_scores(tmp
     landed = np.isfinite(speed) & (speed >= 0)
     capped = np.where(landed, speed, 200.0).mean()
     assert capped == pytest.approx(curve["mean"][kept][0], rel=1e-4)
+
+
+def test_the_success_bonus_is_paid_at_successful_touchdowns_only():
+    reward = jnp.asarray([0.5, -2.0, 3.0])
+    success = jnp.asarray([False, True, False])
+    out = J.training_reward(reward, success, 10.0)
+    assert out.dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(out), [0.5, 8.0, 3.0])
+    np.testing.assert_allclose(np.asarray(J.training_reward(reward, success, 0.0)), reward)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="success-bonus"):
+            J.JaxPPOArgs(success_bonus=bad)
+
+
+def test_the_twins_success_flag_is_set_at_touchdown_alone():
+    """The bonus rides on info['is_success']: false on every step but a successful touchdown."""
+    env, params = J.make_env("SoftLandingPlanar-v0")
+    key = jax.random.PRNGKey(0)
+    obs, state = env.reset(key, params)
+    flags = []
+    for i in range(40):
+        obs, state, _, done, info = env.step(
+            jax.random.fold_in(key, i), state, jnp.asarray([-1.0, 0.0, 0.0]), params
+        )
+        flags.append(bool(info["is_success"]))
+        assert not bool(done)
+    assert not any(flags)  # 40 cycles of free fall: no touchdown, no success
+
+
+def test_the_success_margin_tightens_the_training_criteria_alone():
+    _, planar = J.make_env("SoftLandingPlanar-v0")
+    tight = J.tighten_criteria(planar, 0.8)
+    for name in J.SUCCESS_CRITERIA:
+        assert float(getattr(tight, name)) == pytest.approx(0.8 * float(getattr(planar, name)))
+    assert tight.miss_penalty == planar.miss_penalty and tight.gravity == planar.gravity
+    assert J.tighten_criteria(planar, 1.0) is planar
+    _, vertical = J.make_env("SoftLanding-v0")
+    assert float(J.tighten_criteria(vertical, 0.5).soft_landing_speed) == pytest.approx(
+        0.5 * float(vertical.soft_landing_speed)
+    )
+    # a touchdown at 1.8 m/s succeeds under the env's 2 m/s, not under the margin's 1.6
+    from softland_env.jax.planar import landed_on_every_criterion
+
+    _, s0 = J.make_env("SoftLandingPlanar-v0")[0].reset(jax.random.PRNGKey(0), planar)
+    landed = s0.replace(
+        landing_speed=jnp.asarray(1.8), landing_lateral_speed=jnp.asarray(0.1),
+        landing_miss=jnp.asarray(1.0), landing_tilt=jnp.asarray(0.5),
+        landing_pitch_rate=jnp.asarray(0.5),
+    )  # fmt: skip
+    assert bool(landed_on_every_criterion(landed, planar))
+    assert not bool(landed_on_every_criterion(landed, tight))
+    for bad in (0.0, 1.2):
+        with pytest.raises(ValueError, match="success-margin"):
+            J.JaxPPOArgs(success_margin=bad)
