@@ -270,6 +270,32 @@ def train_and_report(
     return report
 
 
+#: Training arguments that may differ between the parts of one merged report.
+MERGE_FREE_ARGS = ("output_dir", "cpu_devices")
+
+
+def check_same_settings(parts: Sequence[str | Path], reports: Sequence[Mapping[str, Any]]) -> None:
+    """Raise ``ValueError`` where the parts' training arguments differ (beyond
+    :data:`MERGE_FREE_ARGS`): pooled seeds must come from one recipe. An argument a part's
+    report lacks (a run older than the argument) counts as its default."""
+    from agents.jax_ppo import JaxPPOArgs
+
+    defaults = {f.name: f.default for f in dataclasses.fields(JaxPPOArgs)}
+    first = {**defaults, **reports[0]["train_args"]}
+    for part, rep in zip(parts[1:], reports[1:], strict=True):
+        other = {**defaults, **rep["train_args"]}
+        diff = sorted(
+            k
+            for k in set(first) | set(other)
+            if k not in MERGE_FREE_ARGS and first.get(k) != other.get(k)
+        )
+        if diff:
+            shown = ", ".join(f"{k}: {first.get(k)!r} vs {other.get(k)!r}" for k in diff)
+            raise ValueError(
+                f"--merge: {parts[0]} and {part} were trained with different settings ({shown})"
+            )
+
+
 def merge_reports(
     parts: Sequence[str | Path],
     out_dir: str | Path,
@@ -283,6 +309,7 @@ def merge_reports(
     from softland.sweeps import seeds_report
 
     reports = [json.loads((Path(p) / "seeds_report.json").read_text()) for p in parts]
+    check_same_settings(parts, reports)
     rates = [r["single_seed_throughput"] for r in reports if r.get("single_seed_throughput")]
     if throughput_file is not None:
         rates.insert(0, json.loads(Path(throughput_file).read_text()))

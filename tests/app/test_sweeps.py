@@ -323,3 +323,21 @@ def test_rllib_example_smoke(ray_local):
     assert out["steps"] >= 4096 and out["iterations"] == 2
     assert out["vector_env"] == "SoftLandingVectorEnv"  # the env's own vector env, not Sync
     assert out["validation"]["episodes"] == 20
+
+
+def test_jax_merge_refuses_parts_trained_with_different_settings(tmp_path):
+    """softland train --backend jax --merge pools seeds of one recipe: a part trained with
+    another setting is refused, naming it; the output folder and device count may differ, and
+    an argument an older report lacks counts as its default."""
+    from softland.jax_train import check_same_settings
+
+    base = {"env": "SoftLandingPlanar-v0", "total_steps": 24_000_000, "frame_stack": 4}
+    a = {"train_args": {**base, "output_dir": "runs/a", "success_bonus": 10.0}}
+    b = {"train_args": {**base, "output_dir": "runs/b", "cpu_devices": 1, "success_bonus": 10.0}}
+    check_same_settings(["runs/a", "runs/b"], [a, b])
+    old = {"train_args": {**base, "output_dir": "runs/old"}}  # before --success-bonus existed
+    check_same_settings(
+        ["runs/old", "runs/c"], [old, {"train_args": {**base, "success_bonus": 0.0}}]
+    )
+    with pytest.raises(ValueError, match="success_bonus: 10.0 vs 0.0"):
+        check_same_settings(["runs/a", "runs/old"], [a, old])
