@@ -109,6 +109,34 @@ def test_leaderboard_files_bit_for_bit(leaderboard_runs, capsys):
         a, b = (first / name).read_bytes(), (second / name).read_bytes()
         assert len(a) > 0 and a == b, name
     assert sorted(p.name for p in first.iterdir()) == sorted(LEADERBOARD_FILES)  # no stray temps
+    _check_leaderboard_says(first)
+
+
+def _check_leaderboard_says(first: Path) -> None:
+    """What the leaderboard's files say (every env, the baselines, the frontiers); one test with
+    the bit-for-bit check, so that the two runs are made once under pytest-xdist too."""
+    md = (first / "leaderboard.md").read_text()
+    v0, hard = md.split("## SoftLandingHard-v0")
+    assert "## SoftLanding-v0" in v0 and re.search(r"\| 1 \| two-phase-(filtered-)?guidance \|", v0)
+    assert "against the classical frontiers" in v0 and (first / "frontier.png").stat().st_size
+    assert "| guidance: fuel/same-speed x1 |" in v0 and "two-phase-guidance: fuel" in v0
+    assert "| guidance |" in hard
+    # on Hard the plain guidance does not land: the filtered guidances' margins are swept there
+    assert "| filtered-guidance: fuel/same-speed x1 |" in hard
+    assert "two-phase-filtered-guidance: fuel" in hard
+    assert (first / "frontier_hard.png").stat().st_size
+    rows = (first / "leaderboard.csv").read_text().splitlines()
+    per_env = {
+        env: len([r for r in rows[1:] if r.startswith(f"{env},")]) // 3
+        for env in ("SoftLanding-v0", "SoftLandingHard-v0", "SoftLandingPlanar-v0")
+    }
+    assert per_env["SoftLanding-v0"] >= 4 and per_env["SoftLandingPlanar-v0"] >= 1
+    assert per_env["SoftLandingHard-v0"] == per_env["SoftLanding-v0"]
+    assert len(rows) == 1 + 3 * sum(per_env.values())
+    assert "## SoftLandingPlanar-v0" in md
+    assert re.search(
+        r"\| 1 \| (cascade|convex)-guidance \|", md.split("## SoftLandingPlanar-v0")[1]
+    )
 
 
 # -- bad input: a clear error naming what is wrong, and no partial output --------------------------

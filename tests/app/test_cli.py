@@ -1,7 +1,6 @@
 """The command line end to end: evaluate, reproduce and leaderboard, and user errors."""
 
 import json
-import re
 
 from softland.cli import main
 
@@ -66,52 +65,3 @@ def test_cli_reproduce_json(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"case1", "case2", "case3"}
     assert out["case3"]["mean"] < out["case2"]["mean"] < out["case1"]["mean"]
-
-
-def test_leaderboard_end_to_end(tmp_path, capsys):
-    assert (
-        main(
-            [
-                "leaderboard",
-                "--episodes",
-                "40",
-                "--no-agents",
-                "--no-progress",
-                "--output-dir",
-                str(tmp_path),
-            ]
-        )
-        == 0
-    )
-    for name in (
-        "leaderboard.md",
-        "leaderboard.csv",
-        "leaderboard.json",
-        "leaderboard_cdf.png",
-        "fuel_vs_soft.png",
-        "leaderboard_hard_cdf.png",
-        "fuel_vs_soft_hard.png",
-    ):
-        assert (tmp_path / name).stat().st_size > 0
-    md = (tmp_path / "leaderboard.md").read_text()
-    v0, hard = md.split("## SoftLandingHard-v0")
-    assert "## SoftLanding-v0" in v0 and re.search(r"\| 1 \| two-phase-(filtered-)?guidance \|", v0)
-    assert "against the classical frontiers" in v0 and (tmp_path / "frontier.png").stat().st_size
-    assert "| guidance: fuel/same-speed x1 |" in v0 and "two-phase-guidance: fuel" in v0
-    assert "| guidance |" in hard
-    # on Hard the plain guidance does not land: the filtered guidances' margins are swept there
-    assert "| filtered-guidance: fuel/same-speed x1 |" in hard
-    assert "two-phase-filtered-guidance: fuel" in hard
-    assert (tmp_path / "frontier_hard.png").stat().st_size
-    rows = (tmp_path / "leaderboard.csv").read_text().splitlines()
-    per_env = {
-        env: len([r for r in rows[1:] if r.startswith(f"{env},")]) // 3
-        for env in ("SoftLanding-v0", "SoftLandingHard-v0", "SoftLandingPlanar-v0")
-    }
-    assert per_env["SoftLanding-v0"] >= 4 and per_env["SoftLandingPlanar-v0"] >= 1
-    assert per_env["SoftLandingHard-v0"] == per_env["SoftLanding-v0"]
-    assert len(rows) == 1 + 3 * sum(per_env.values())
-    assert "## SoftLandingPlanar-v0" in md
-    assert re.search(
-        r"\| 1 \| (cascade|convex)-guidance \|", md.split("## SoftLandingPlanar-v0")[1]
-    )
