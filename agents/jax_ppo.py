@@ -31,7 +31,12 @@ What makes PPO learn this env from scratch is carried over from the SB3 recipe
   lateral-speed, tilt and pitch-rate penalties grow from 0 to the env's over the first quarter of
   the run. At full weight from the start, a policy that lights at a random moment drifts 100 m
   and more before it lands and scores below one that never lights (-46 against -23 per episode
-  for the initial policy at 3x dispersion), and 7 of 8 seeds had not lit by 2.4M steps.
+  for the initial policy at 3x dispersion), and 7 of 8 seeds had not lit by 2.4M steps;
+- where asked (``success_bonus``, ``success_margin``; off by default, the planar ``ppo-jax`` of
+  0.8.2 trained with 10 and 0.8), **a bonus at each touchdown that meets every success
+  criterion**, those criteria tightened in training: the env's penalties are linear in each
+  touchdown error, the success rate a step at each limit (docs/jax-ppo.md: x3 on validation
+  63.6 -> 86.8 % IQM over 8 seeds).
 
 All seeds' lanes are split over the process's devices (:func:`use_cpu_devices`: one CPU device
 per core, so that a program of 16 seeds runs on both cores of a 2-core machine; on a GPU, its
