@@ -341,3 +341,16 @@ def test_jax_merge_refuses_parts_trained_with_different_settings(tmp_path):
     )
     with pytest.raises(ValueError, match="success_bonus: 10.0 vs 0.0"):
         check_same_settings(["runs/a", "runs/old"], [a, old])
+
+
+def test_a_merged_jax_report_says_its_seeds_ran_in_several_programs():
+    """The pooled report's rate is its parts' rates added: it must not read as one program's."""
+    from softland.jax_train import format_report
+
+    reports = Path(__file__).resolve().parents[2] / "docs" / "reports"
+    merged = json.loads((reports / "ppo-jax-planar-sb10m08x8.seeds_report.json").read_text())
+    part = json.loads((reports / "ppo-jax-planar-sb10m08-s2-7.seeds_report.json").read_text())
+    text = format_report(merged)
+    assert "the 8 seeds in 2 programs pooled by --merge: their rates added" in text
+    assert "in one program:" not in text
+    assert "- all 6 seeds in one program:" in format_report(part)
