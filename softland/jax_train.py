@@ -494,16 +494,15 @@ def format_report(report: Mapping[str, Any]) -> str:
         f"(load {single.get('load_before')} -> {single.get('load_after')})",
         (
             f"- the {len(report['seeds'])} seeds in {len(report['parts'])} programs pooled by "
-            f"--merge: their rates added {_num(report['all_seeds_steps_per_s']):,.0f} env "
-            f"steps/s; the longest program's compile {_num(report['compile_s']):.0f} s, "
-            f"run {_num(report['run_s']):.0f} s, command wall {_num(report['wall_time_s']):.0f} s "
+            "--merge: their rates added "
             if report.get("parts")
             else f"- all {len(report['seeds'])} seeds in one program: "
-            f"{_num(report['all_seeds_steps_per_s']):,.0f} env steps/s; compile "
-            f"{_num(report['compile_s']):.0f} s, "
-            f"run {_num(report['run_s']):.0f} s, command wall {_num(report['wall_time_s']):.0f} s "
         )
-        + f"(load {report['load_average']['before']} -> {report['load_average']['after']})",
+        + f"{_num(report['all_seeds_steps_per_s']):,.0f} env steps/s; "
+        + ("the longest program's " if report.get("parts") else "")
+        + f"compile {_num(report['compile_s']):.0f} s, "
+        f"run {_num(report['run_s']):.0f} s, command wall {_num(report['wall_time_s']):.0f} s "
+        f"(load {report['load_average']['before']} -> {report['load_average']['after']})",
         "",
         "| seed | steps to solve | time to solve [s] | selected at steps | "
         f"validation {_success_words(report['env'])} x1 | x2 | x3 |",

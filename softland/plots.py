@@ -208,13 +208,14 @@ def plot_frontier(
             color="dimgray",
         )
     near = [(c[1], c[2]) for curve in curves.values() for c in curve if c[2] >= zoom_floor]
-    top = max([*ys, *(y for _n, _x, y in shown)])
     if near:
         x_hi = max(x for x, _ in near) + 0.004 * unit
         inside = near + [(x, y) for _n, x, y in shown if y >= zoom_floor and x <= x_hi]
         zoom.set_xlim(min(x for x, _ in inside) - 0.001 * unit, x_hi)
         # the zoom's top from what it shows: a policy right of it (more fuel) leaves no band
         top = max([*ys, *(y for _x, y in inside)])
+    else:
+        top = max([*ys, *(y for _n, _x, y in shown)])
     zoom.set_ylim(zoom_floor - 0.002, min(1.0015, top + 0.05))  # no empty band above the curves
     zoom.set_title(f"zoom: P >= {zoom_floor:g}, ignition margins labelled", fontsize=9)
     ax.set_ylabel(ylabel)

@@ -261,9 +261,10 @@ def test_the_twins_success_flag_is_set_at_touchdown_alone():
     env, params = J.make_env("SoftLandingPlanar-v0")
     key = jax.random.PRNGKey(0)
     obs, state = env.reset(key, params)
+    step = jax.jit(env.step)
     flags = []
     for i in range(40):
-        obs, state, _, done, info = env.step(
+        obs, state, _, done, info = step(
             jax.random.fold_in(key, i), state, jnp.asarray([-1.0, 0.0, 0.0]), params
         )
         flags.append(bool(info["is_success"]))
