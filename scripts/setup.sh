@@ -11,4 +11,13 @@ fi
 if ! .venv/bin/python -c "import torch" 2>/dev/null; then
   .venv/bin/pip install -q "torch==2.13.0"
 fi
-.venv/bin/pip install -q -e ".[dev]"
+# The rest by uv where it installs (faster than pip on a fresh venv, the same releases); torch
+# above stays, as uv keeps an installed release that meets the requirement. --compile-bytecode:
+# pip writes the .pyc files at install and PYTHONDONTWRITEBYTECODE may forbid them later, which
+# left every process (Ray's workers, the tests' subprocesses) compiling torch and jax anew.
+if .venv/bin/pip install -q uv 2>/dev/null \
+  && .venv/bin/uv pip install -q --compile-bytecode --python .venv/bin/python -e ".[dev]"; then
+  :
+else
+  .venv/bin/pip install -q -e ".[dev]"
+fi
