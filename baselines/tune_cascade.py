@@ -2,13 +2,16 @@
 
     python -m baselines.tune_cascade [--episodes 200] [--scales 1 3] [--rounds 1]
         [--gains position_gain speed_gain ...] [--factors 0.5 0.75 1.33 2]
+        [--policy cascade-guidance | convex-guidance] [--start name=value ...]
 
 A coordinate search: from the shipped gains (:data:`baselines.cascade.DEFAULT_GAINS`), one gain
 at a time, each of ``--factors`` times its current value (clipped to its admissible range) is
 flown on the SoftLandingPlanar-v0 validation scenarios at each dispersion scale of ``--scales``;
 the gain keeps the value with the highest mean P(success) over the scales (the current value on
 a tie). Prints one row per trial (P(success) at each scale, the objective, whether it is kept)
-and, at the end, the gains found.
+and, at the end, the gains found. ``--policy convex-guidance`` searches the same gains for
+convex-guidance, whose lateral and attitude loops are the cascade's (flown over its plan's time
+left); ``--start`` sets gains before the search.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import argparse
 import math
 
 from baselines.cascade import DEFAULT_GAINS, GAIN_RANGES, CascadeGuidancePolicy
+from baselines.common import BaselinePolicy
 from softland_env.harness import ScenarioSet
 from softland_env.planar.family import PLANAR_ENV_ID
 
@@ -54,12 +58,24 @@ def candidates(name: str, value: float, factors: list[float]) -> list[float]:
     return out
 
 
-def objective(gains: dict[str, float], sets: list[ScenarioSet]) -> list[float]:
-    """P(success) of the cascade guidance with ``gains`` on each scenario set."""
+def policy_class(name: str) -> type[BaselinePolicy]:
+    """The policy whose gains are searched: ``cascade-guidance`` or ``convex-guidance``."""
+    if name == "convex-guidance":
+        from baselines.convex import ConvexGuidancePolicy
+
+        return ConvexGuidancePolicy
+    return CascadeGuidancePolicy
+
+
+def objective(
+    gains: dict[str, float], sets: list[ScenarioSet], policy: str = "cascade-guidance"
+) -> list[float]:
+    """P(success) of ``policy`` with ``gains`` on each scenario set."""
+    cls = policy_class(policy)
     out = []
     for ss in sets:
-        policy = CascadeGuidancePolicy(ss.params, **gains)
-        out.append(float(ss.evaluate(policy).summary["p_success"]))
+        policy_ = cls(ss.params, **gains)
+        out.append(float(ss.evaluate(policy_).summary["p_success"]))
     return out
 
 
@@ -70,16 +86,25 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--gains", nargs="+", default=list(SEARCHED), choices=list(DEFAULT_GAINS))
     parser.add_argument("--factors", type=float, nargs="+", default=[0.5, 0.75, 1.33, 2.0])
+    parser.add_argument(
+        "--policy", default="cascade-guidance", choices=["cascade-guidance", "convex-guidance"]
+    )
+    parser.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE")
     args = parser.parse_args(argv)
     sets = [
         ScenarioSet(PLANAR_ENV_ID, args.episodes, "validation", dispersion_scale=s, bounds=False)
         for s in args.scales
     ]
     gains = dict(DEFAULT_GAINS)
+    for item in args.start:
+        name, value = item.split("=", 1)
+        if name not in DEFAULT_GAINS:
+            parser.error(f"--start: unknown gain {name!r}; known: {sorted(DEFAULT_GAINS)}")
+        gains[name] = float(value)
     scales = " | ".join(f"P(success) x{s:g}" for s in args.scales)
     print(f"| round | gain | value | {scales} | mean | kept |")
     print("|---|---|---|" + "---|" * len(args.scales) + "---|---|")
-    best = objective(gains, sets)
+    best = objective(gains, sets, args.policy)
     best_mean = sum(best) / len(best)
     cells = " | ".join(f"{100 * p:.1f} %" for p in best)
     print(f"| 0 | (shipped) | - | {cells} | {100 * best_mean:.2f} % | yes |", flush=True)
@@ -89,7 +114,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                 trial = {**gains, name: value}
                 if trial["final_tilt"] > trial["max_tilt"]:
                     continue
-                rates = objective(trial, sets)
+                rates = objective(trial, sets, args.policy)
                 mean = sum(rates) / len(rates)
                 kept = mean > best_mean + 1e-12
                 if kept:

@@ -1,7 +1,7 @@
 """A probe, not a baseline: convex-guidance with a lateral MPC over the attitude loop's model.
 
     python benchmarks/probe_lateral_mpc.py [--split validation] [--episodes 100] [--scale 3]
-        [--set name=value ...]
+        [--set name=value ...] [--no-convex]
 
 convex-guidance (baselines/convex.py) flies its vertical plan and the cascade's lateral loop: the
 plan's own thrust direction tracked badly (docs/baselines.md). This probe replaces the lateral
@@ -66,6 +66,7 @@ MPC_DEFAULTS: dict[str, float] = {
     "effort": 1.0,
     "freeze": 0.4,  # s
     "mpc_end": 0.04,  # s
+    "handover": 0.0,  # s before the plan's end where the cascade's loop takes over
 }
 LATE_TIMES = (0.32, 0.16)  # s before the plan's end
 SOFT = 1e3  # per unit beyond a bound
@@ -145,7 +146,7 @@ class LateralMPCGuidance(ConvexGuidancePolicy):
         st = self.stage
         dt = st.dt
         nb = self.blocks
-        n = max(int(round((plan["tf"] - elapsed) / dt)), nb)
+        n = max(int(round((plan["tf"] - elapsed - self.mpc["handover"]) / dt)), nb)
         block = int(math.ceil(n / nb))
         n = block * nb
         t_nodes = np.linspace(0.0, plan["tf"], self.nodes)
@@ -222,10 +223,10 @@ class LateralMPCGuidance(ConvexGuidancePolicy):
         kappa = memory[:, 1] * memory[:, 2] / (st.initial_mass - m.fuel_used)
         wind = memory[:, M_WIND] * self.wind_feedforward
         since = (memory[:, self.c_cycle] - memory[:, self.c_mpc_cycle]) * dt
-        active = have & (left > self.mpc["mpc_end"])
+        active = have & (left > self.mpc["mpc_end"] + self.mpc["handover"])
         due = (
             active
-            & (left > self.mpc["freeze"])
+            & (left > self.mpc["freeze"] + self.mpc["handover"])
             & ((memory[:, self.c_block] == 0) | (since >= self.mpc["mpc_period"] - 1e-9))
         )
         for i in np.flatnonzero(due):
@@ -263,6 +264,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--scale", type=float, default=3.0)
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--no-convex", action="store_true", help="skip convex-guidance's run")
     args = parser.parse_args(argv)
     settings = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
     ss = ScenarioSet(PLANAR_ENV_ID, args.episodes, args.split, dispersion_scale=args.scale)
@@ -271,6 +273,8 @@ def main(argv: list[str] | None = None) -> None:
         "convex-guidance": ConvexGuidancePolicy(ss.params),
         LateralMPCGuidance.name: LateralMPCGuidance(ss.params, **settings),
     }
+    if args.no_convex:
+        del policies["convex-guidance"]
     for name, policy in policies.items():
         start = time.perf_counter()
         result = ss.evaluate(policy)

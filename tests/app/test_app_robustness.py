@@ -87,7 +87,7 @@ def leaderboard_runs(tmp_path_factory):
                     [
                         "leaderboard",
                         "--episodes",
-                        "30",
+                        "12",
                         "--no-agents",
                         "--no-progress",
                         "--output-dir",

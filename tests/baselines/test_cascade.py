@@ -171,3 +171,17 @@ def test_listed_as_a_planar_baseline():
 
     assert "cascade-guidance" in [s.name for s in baselines_for(PLANAR_ENV_ID)]
     assert "cascade-guidance" not in [s.name for s in baselines_for("SoftLanding-v0")]
+
+
+def test_the_tuner_starts_from_given_gains_and_searches_either_policy(capsys):
+    from baselines import tune_cascade
+    from baselines.convex import ConvexGuidancePolicy
+
+    assert tune_cascade.policy_class("convex-guidance") is ConvexGuidancePolicy
+    assert tune_cascade.policy_class("cascade-guidance") is CascadeGuidancePolicy
+    args = ["--episodes", "4", "--scales", "1", "--gains", "max_tilt", "--factors", "1.5"]
+    gains = tune_cascade.main([*args, "--start", "max_tilt=7", "taper_time=2"])
+    assert gains["taper_time"] == 2.0 and gains["max_tilt"] in (7.0, 10.5)
+    assert "| 1 | max_tilt | 10.5 |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        tune_cascade.main([*args, "--start", "tilt_gain=1"])
