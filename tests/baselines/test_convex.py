@@ -116,3 +116,22 @@ def test_the_plan_respects_the_thrust_band_at_every_node(x0):
     tilt = np.degrees(np.arctan2(np.abs(plan["u"][0]), plan["u"][1]))
     assert tilt.max() <= policy.cone + 1e-2
     assert math.isclose(plan["r"][1, -1], 0.0, abs_tol=1e-2)
+
+
+def test_the_lateral_mpc_probe_lands_and_re_solves_in_flight():
+    """benchmarks/probe_lateral_mpc.py (a probe, docs/baselines.md): its MPC is solved in the
+    burn and the stage lands on validation scenarios at x1."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_lateral_mpc.py"
+    spec = importlib.util.spec_from_file_location("probe_lateral_mpc", path)
+    assert spec is not None and spec.loader is not None
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    ss = ScenarioSet(PLANAR_ENV_ID, 4, "validation")
+    policy = probe.LateralMPCGuidance(ss.params)
+    result = ss.evaluate(policy)
+    assert result.summary["p_success"] >= 0.75
+    # 12 commands a solve, about 20 solves an episode (every 0.2 s of a ~4-5 s burn)
+    assert len(policy.mpc_solve_times) >= 4 * 10
