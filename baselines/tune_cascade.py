@@ -100,14 +100,18 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         name, value = item.split("=", 1)
         if name not in DEFAULT_GAINS:
             parser.error(f"--start: unknown gain {name!r}; known: {sorted(DEFAULT_GAINS)}")
-        gains[name] = float(value)
+        try:
+            gains[name] = float(value)
+        except ValueError:
+            parser.error(f"--start: {name} must be a number, got {value!r}")
     scales = " | ".join(f"P(success) x{s:g}" for s in args.scales)
     print(f"| round | gain | value | {scales} | mean | kept |")
     print("|---|---|---|" + "---|" * len(args.scales) + "---|---|")
     best = objective(gains, sets, args.policy)
     best_mean = sum(best) / len(best)
     cells = " | ".join(f"{100 * p:.1f} %" for p in best)
-    print(f"| 0 | (shipped) | - | {cells} | {100 * best_mean:.2f} % | yes |", flush=True)
+    start = "(start)" if args.start else "(shipped)"
+    print(f"| 0 | {start} | - | {cells} | {100 * best_mean:.2f} % | yes |", flush=True)
     for rnd in range(1, args.rounds + 1):
         for name in args.gains:
             for value in candidates(name, gains[name], args.factors)[1:]:

@@ -174,6 +174,7 @@ def test_listed_as_a_planar_baseline():
 
 
 def test_the_tuner_starts_from_given_gains_and_searches_either_policy(capsys):
+    pytest.importorskip("cvxpy")
     from baselines import tune_cascade
     from baselines.convex import ConvexGuidancePolicy
 
@@ -182,6 +183,8 @@ def test_the_tuner_starts_from_given_gains_and_searches_either_policy(capsys):
     args = ["--episodes", "4", "--scales", "1", "--gains", "max_tilt", "--factors", "1.5"]
     gains = tune_cascade.main([*args, "--start", "max_tilt=7", "taper_time=2"])
     assert gains["taper_time"] == 2.0 and gains["max_tilt"] in (7.0, 10.5)
-    assert "| 1 | max_tilt | 10.5 |" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        tune_cascade.main([*args, "--start", "tilt_gain=1"])
+    out = capsys.readouterr().out
+    assert "| 0 | (start) |" in out and "| 1 | max_tilt | 10.5 |" in out
+    for bad in ("tilt_gain=1", "max_tilt=steep"):
+        with pytest.raises(SystemExit):
+            tune_cascade.main([*args, "--start", bad])
