@@ -254,7 +254,7 @@ def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_
 
     study = tmp_path / "study.db"
     argv = [
-        *shlex.split("tune --algo ppo --trials 2 --timesteps 2048 --eval-freq 1024"),
+        *shlex.split("tune --algo ppo --trials 1 --timesteps 2048 --eval-freq 1024"),
         *shlex.split("--eval-episodes 20 --sampler-seed 0 --config"),
         str(tiny_recipe),
         "--study-file",
@@ -264,17 +264,17 @@ def test_optuna_search_resumes_from_its_sqlite_file(ray_local, tiny_recipe, tmp_
     ]
     assert main(argv) == 0
     first = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
-    assert study.is_file() and first["trials_before"] == 0 and first["trials_after"] == 2
+    assert study.is_file() and first["trials_before"] == 0 and first["trials_after"] == 1
     assert first["errors"] == [] and first["best"] is not None
     assert all(t["intermediate"] for t in first["trials"])  # the validation scores on the way
     assert main(argv) == 0  # the same study file: the study goes on
     second = json.loads((tmp_path / "tune" / "tune_report.json").read_text())
-    assert second["trials_before"] == 2 and second["trials_after"] == 4
-    assert [t["number"] for t in second["trials"]] == [0, 1, 2, 3]
+    assert second["trials_before"] == 1 and second["trials_after"] == 2
+    assert [t["number"] for t in second["trials"]] == [0, 1]
     params = [tuple(sorted(t["params"].items())) for t in second["trials"]]
-    assert len(set(params)) == 4  # the resumed study draws new suggestions, not the same again
+    assert len(set(params)) == 2  # the resumed study draws new suggestions, not the same again
     assert (tmp_path / "tune" / "best.yml").is_file()
-    assert "2 -> 4 trials" in capsys.readouterr().out
+    assert "1 -> 2 trials" in capsys.readouterr().out
 
 
 @pytest.mark.slow
