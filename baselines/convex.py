@@ -431,6 +431,9 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         self._plan_rows = have
         self._thrust_z = a_z
         self._theta_t = theta_t
+        # this cycle's estimates, for a subclass's lateral law (the mass is beta / theta_t)
+        self._kappa = kappa
+        self._wind = wind
         # the last seconds, past the last solve: the cascade's own loop to the pad (the plan's
         # last thrust direction is free, so not fed forward)
         # the cascade's loop to the pad over the plan's time left

@@ -41,7 +41,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
-from baselines.cascade import M_WIND, CascadeGuidancePolicy
+from baselines.cascade import CascadeGuidancePolicy
 from baselines.common import air_density
 from baselines.convex import ConvexGuidancePolicy
 from softland_env.harness import ScenarioSet
@@ -219,9 +219,9 @@ class LateralMPCGuidance(ConvexGuidancePolicy):
         have = self._plan_rows
         elapsed = (memory[:, self.c_cycle] - memory[:, self.c_plan_cycle]) * dt
         left = memory[:, self.c_tf] - elapsed
+        # the estimates convex-guidance made this cycle (its lateral_command above)
         mass = st.exhaust_velocity / self._theta_t
-        kappa = memory[:, 1] * memory[:, 2] / (st.initial_mass - m.fuel_used)
-        wind = memory[:, M_WIND] * self.wind_feedforward
+        kappa, wind = self._kappa, self._wind
         since = (memory[:, self.c_cycle] - memory[:, self.c_mpc_cycle]) * dt
         active = have & (left > self.mpc["mpc_end"] + self.mpc["handover"])
         due = (
