@@ -17,8 +17,9 @@ motion along the vertical plan, flown through the cascade's attitude loop:
   per mass, k_N the normal force's slope, c_a the air's drag and normal force per m/s, w the
   estimated wind), with the gimbal's side force A delta = -(I theta'' + M_aero) / (arm m): the
   gimbal that turns the stage pushes it the other way;
-- tilt bound min(``mpc_tilt``, acos(A / A_full)) (the thrust left for the tilt's cosine), the
-  angular acceleration within ``alpha_share`` of what the gimbal and thrusters give;
+- tilt bound min(``mpc_tilt``, acos(A / A_full)) (the thrust left for the tilt's cosine), and
+  where ``taper_slope`` > 0 also ``taper_final + taper_slope`` times the time to the plan's end;
+  the angular acceleration within ``alpha_share`` of what the gimbal and thrusters give;
 - cost: ``weights`` (per m beyond ``aim`` of the pad's centre, per m/s, per 5 deg, per 5 deg/s)
   on the state at the plan's end, ``late_weight`` times the last three at 0.16 and 0.32 s before,
   ``effort`` on the commands and their changes; every bound soft (1e3 per unit over);
@@ -67,6 +68,8 @@ MPC_DEFAULTS: dict[str, float] = {
     "freeze": 0.4,  # s
     "mpc_end": 0.04,  # s
     "handover": 0.0,  # s before the plan's end where the cascade's loop takes over
+    "taper_slope": 0.0,  # deg/s: tilt bound final + slope * time to the plan's end (0: none)
+    "taper_final": 2.83,  # deg: that bound at the end (the cascade's final_tilt)
 }
 LATE_TIMES = (0.32, 0.16)  # s before the plan's end
 SOFT = 1e3  # per unit beyond a bound
@@ -193,6 +196,11 @@ class LateralMPCGuidance(ConvexGuidancePolicy):
             * (arm * accel * m * math.sin(st.gimbal_limit * _DEG) + st.rcs_torque)
             / inertia
         )
+        if self.mpc["taper_slope"] > 0:
+            # the cascade's tapered bound, in the MPC: the divert done before the last seconds
+            to_end = (n - np.arange(n)) * dt
+            taper = self.mpc["taper_final"] + self.mpc["taper_slope"] * to_end
+            tilt_max = np.minimum(tilt_max, taper * _DEG)
         late_rows = [max(n - int(round(lt / dt)), 0) for lt in LATE_TIMES]
         late = np.concatenate([traj[late_rows, c] for c in (1, 2, 3)])
         return {

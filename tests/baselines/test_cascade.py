@@ -188,3 +188,27 @@ def test_the_tuner_starts_from_given_gains_and_searches_either_policy(capsys):
     for bad in ("tilt_gain=1", "max_tilt=steep"):
         with pytest.raises(SystemExit):
             tune_cascade.main([*args, "--start", bad])
+
+
+def test_the_failure_probe_lights_where_asked_and_reads_the_burns_peaks():
+    """benchmarks/probe_cascade_failures.py (a probe, docs/baselines.md): its forced ignition
+    lights the engine where the altitude first falls to the one asked, and the peaks it reads
+    from the observations are the burn's."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_cascade_failures.py"
+    spec = importlib.util.spec_from_file_location("probe_cascade_failures", path)
+    assert spec is not None and spec.loader is not None
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    ss = ScenarioSet(PLANAR_ENV_ID, 1000, "validation")
+    own = probe.fly(CascadeGuidancePolicy(ss.params), ss, 4, log=True)
+    asked = own["ignition_altitude"] + np.array([150.0, 50.0, 250.0, 100.0])
+    forced = probe.fly(probe.ignition_at(CascadeGuidancePolicy, asked)(ss.params), ss, 4)
+    fall = 200.0 * ss.params.dt  # one cycle's fall, at most
+    assert np.all(forced["ignition_altitude"] <= asked + 1e-6)
+    assert np.all(forced["ignition_altitude"] >= asked - fall)
+    # the cascade's tilt bound and rate bound, with the attitude loop's overshoot
+    assert np.all((own["peak_tilt"] > 1.0) & (own["peak_tilt"] < DEFAULT_GAINS["max_tilt"] + 3))
+    assert np.all((own["peak_pitch_rate"] > 1.0) & (own["peak_pitch_rate"] < 15.0))
