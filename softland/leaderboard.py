@@ -239,6 +239,17 @@ class Frontier:
     left_out: list[str] = field(default_factory=list)
     #: wall time of the sweep and of the other policies' flights [s]
     seconds: float = 0.0
+    #: the costly laws' curves, computed once and stored (:mod:`baselines.stored_frontier`):
+    #: policy -> its stored entry ("curve", "episodes", "command", ...), on the same axes
+    stored: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: a line per stored curve left out because its sources changed since it was computed
+    stale: list[str] = field(default_factory=list)
+
+    def curve(self, classical: str) -> list[tuple[float, float, float]]:
+        """The curve of ``classical``: swept here, else stored."""
+        if classical in self.curves:
+            return self.curves[classical]
+        return [(float(m), float(f), float(p)) for m, f, p in self.stored[classical]["curve"]]
 
     @property
     def fuel_names(self) -> tuple[str, str, str, str]:
@@ -254,7 +265,7 @@ class Frontier:
         and none dominates it), "no" where a curve point dominates it, "no (less safe than all
         of it)" below the curve's least safe point (cheaper only by landing hard), else "on it".
         """
-        curve = self.curves[classical]
+        curve = self.curve(classical)
         if p_soft < min(cp for _m, _cf, cp in curve):
             return "no (less safe than all of it)"
         beats = any(
@@ -377,9 +388,39 @@ def frontier_section(
     (:func:`default_entries`), or None where the env has no frontier policies."""
     if not frontier_policies(env_id):
         return None
+    from baselines import stored_frontier
+
     params = env_params(env_id)
     entries = default_entries(extra_paths, include_agents, params, env_id)
-    return guidance_frontier(entries, env_id, episodes=episodes, progress=progress)
+    frontier = guidance_frontier(entries, env_id, episodes=episodes, progress=progress)
+    stored, frontier.stale = stored_frontier.load(env_id)
+    for policy, entry in stored.items():
+        if entry.get("fuel_key") == frontier.fuel_key:  # on the same axes only
+            entry["same_scenarios"] = same_scenario_curves(env_id, entry, frontier.fuel_key)
+            frontier.stored[policy] = entry
+    return frontier
+
+
+def same_scenario_curves(
+    env_id: str, entry: dict[str, Any], fuel_key: str
+) -> dict[str, list[tuple[float, float, float]]]:
+    """The env's frontier policies swept at a stored curve's margins on its own scenarios (the
+    first ``entry["episodes"]`` of the 1000 validation scenarios per level): the like-for-like
+    comparison with the stored curve (cheap: these laws fly in batch)."""
+    from baselines import classical as build
+
+    n = int(entry["episodes"])
+    x1_set = ScenarioSet(env_id, 1000, "validation", dispersion_scale=1.0)
+    x3_set = ScenarioSet(env_id, 1000, "validation", dispersion_scale=3.0, bounds=False)
+    curves: dict[str, list[tuple[float, float, float]]] = {}
+    for name in frontier_policies(env_id):
+        curves[name] = []
+        for margin, _fuel, _p in entry["curve"]:
+            law = build(name, x1_set.params, ignition_margin=margin)
+            x1 = x1_set.evaluate(law, first=n).summary
+            x3 = x3_set.evaluate(law, first=n).summary
+            curves[name].append((float(margin), float(x1[fuel_key]), success(x3)))
+    return curves
 
 
 def _known_when_spawned(env_id: str) -> bool:
@@ -493,22 +534,51 @@ def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") 
             for c in names
         )
         lines.append(f"| {margin[0]:g} | {cells} |")
+    for policy, entry in frontier.stored.items():
+        lines += [
+            "",
+            f"{policy}'s curve, stored: its ignition margin swept on the first "
+            f"{entry['episodes']} of the same validation scenarios per level (too costly for "
+            f"{frontier.episodes} in each leaderboard run; `{entry['command']}`, softland "
+            f"{entry['version']}, {entry['seconds']:.0f} s). Its verdicts below compare figures "
+            "on those scenarios with figures on all of them.",
+            "",
+            f"| margin | {policy}: {frontier.fuel_names[0]} | {policy}: "
+            f"{frontier.success_names[0]} % | "
+            + " | ".join(
+                f"{c}, same scenarios: {frontier.fuel_names[0]} | {c}, same scenarios: "
+                f"{frontier.success_names[0]} %"
+                for c in entry.get("same_scenarios", {})
+            )
+            + " |",
+            "|---|---|---|" + "---|---|" * len(entry.get("same_scenarios", {})),
+        ]
+        for i, (level, stored_fuel, stored_p) in enumerate(frontier.curve(policy)):
+            same = "".join(
+                f" {fuel.format(curve[i][1])} | {100 * curve[i][2]:.1f} |"
+                for curve in entry.get("same_scenarios", {}).values()
+            )
+            lines.append(f"| {level:g} | {fuel.format(stored_fuel)} | {100 * stored_p:.1f} |{same}")
+    judged = names + list(frontier.stored)
     lines += [
         "",
         f"| policy | {frontier.fuel_names[1]} | {frontier.success_names[1]} % | "
-        + " | ".join(f"beats {c}" for c in names)
+        + " | ".join(f"beats {c}" for c in judged)
         + " |",
-        "|---|---|---|" + "---|" * len(names),
+        "|---|---|---|" + "---|" * len(judged),
     ]
     for name, f, p in frontier.points:
-        verdicts = " | ".join(frontier.verdict(c, f, p) for c in names)
+        verdicts = " | ".join(frontier.verdict(c, f, p) for c in judged)
         lines.append(f"| {name} | {fuel.format(f)} | {100 * p:.1f} | {verdicts} |")
-    if frontier.left_out:
+    left_out = [n for n in frontier.left_out if n not in frontier.stored]
+    if left_out:
         lines.append(
-            f"\nNot flown here: {', '.join(frontier.left_out)} (too costly for "
+            f"\nNot flown here: {', '.join(left_out)} (too costly for "
             f"{frontier.episodes} scenarios per level; the leaderboard's rows above compare it "
             "with the best policy on the scenarios it flew)."
         )
+    for line in frontier.stale:
+        lines.append(f"\nNot drawn: {line}.")
     return "\n".join(lines) + "\n"
 
 
@@ -665,8 +735,14 @@ def write_outputs(
         )
         if frontiers and env_id in frontiers:
             fr = frontiers[env_id]
+            curves = {f"{c}, ignition margin swept": curve for c, curve in fr.curves.items()}
+            for policy, entry in fr.stored.items():
+                n = entry["episodes"]
+                curves[f"{policy}, ignition margin swept (first {n}, stored)"] = fr.curve(policy)
+                for c, same in entry.get("same_scenarios", {}).items():
+                    curves[f"{c}, the same first {n}"] = same
             paths["frontier" + suffix] = plots.plot_frontier(
-                {f"{c}, ignition margin swept": curve for c, curve in fr.curves.items()},
+                curves,
                 fr.points,
                 out / f"frontier{suffix}.png",
                 f"{env_id}: policies against the classical frontiers (validation set)",
