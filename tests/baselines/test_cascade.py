@@ -194,14 +194,9 @@ def test_the_failure_probe_lights_where_asked_and_reads_the_burns_peaks():
     """benchmarks/probe_cascade_failures.py (a probe, docs/baselines.md): its forced ignition
     lights the engine where the altitude first falls to the one asked, and the peaks it reads
     from the observations are the burn's."""
-    import importlib.util
-    from pathlib import Path
+    from benchmark_scripts import load
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_cascade_failures.py"
-    spec = importlib.util.spec_from_file_location("probe_cascade_failures", path)
-    assert spec is not None and spec.loader is not None
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
+    probe = load("probe_cascade_failures")
     ss = ScenarioSet(PLANAR_ENV_ID, 1000, "validation")
     own = probe.fly(CascadeGuidancePolicy(ss.params), ss, 4, log=True)
     asked = own["ignition_altitude"] + np.array([150.0, 50.0, 250.0, 100.0])

@@ -121,14 +121,9 @@ def test_the_plan_respects_the_thrust_band_at_every_node(x0):
 def test_the_lateral_mpc_probe_lands_and_re_solves_in_flight():
     """benchmarks/probe_lateral_mpc.py (a probe, docs/baselines.md): its MPC is solved in the
     burn and the stage lands on validation scenarios at x1."""
-    import importlib.util
-    from pathlib import Path
+    from benchmark_scripts import load
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "probe_lateral_mpc.py"
-    spec = importlib.util.spec_from_file_location("probe_lateral_mpc", path)
-    assert spec is not None and spec.loader is not None
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
+    probe = load("probe_lateral_mpc")
     ss = ScenarioSet(PLANAR_ENV_ID, 4, "validation")
     policy = probe.LateralMPCGuidance(ss.params)
     result = ss.evaluate(policy)
