@@ -121,13 +121,20 @@ def compute(
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        os.environ["OMP_NUM_THREADS"] = "1"  # the workers are the parallelism
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            for future in as_completed([pool.submit(_point, *job) for job in jobs]):
-                points.append(future.result())
-                if bar is not None:
-                    bar.update(1)
+        saved = os.environ.get("OMP_NUM_THREADS")
+        os.environ["OMP_NUM_THREADS"] = "1"  # the workers are the parallelism (read at start)
+        try:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                for future in as_completed([pool.submit(_point, *job) for job in jobs]):
+                    points.append(future.result())
+                    if bar is not None:
+                        bar.update(1)
+        finally:
+            if saved is None:
+                os.environ.pop("OMP_NUM_THREADS", None)
+            else:
+                os.environ["OMP_NUM_THREADS"] = saved
     if bar is not None:
         bar.close()
     at = {(p["margin"], p["scale"]): p for p in points}

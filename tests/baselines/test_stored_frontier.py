@@ -20,7 +20,7 @@ def test_the_shipped_curve_matches_todays_sources():
     """A change of convex-guidance, the cascade or the planar physics without computing the
     curve again fails here (the leaderboard would leave the curve out)."""
     current, stale = stored_frontier.load(PLANAR)
-    assert stale == []
+    assert stale == [], "the sources changed: python -m baselines.stored_frontier --workers 2"
     entry = current["convex-guidance"]
     assert entry["fuel_key"] == "fuel_reference_ratio" and entry["split"] == "validation"
     margins = [m for m, _f, _p in entry["curve"]]
