@@ -69,8 +69,10 @@ def path_of(policy: str, env_id: str) -> Path:
     return DATA_DIR / f"{policy}.{env_id}.json"
 
 
-def _point(policy: str, env_id: str, margin: float, scale: float, episodes: int) -> dict:
-    """One margin at one level: the summary figures the curve needs."""
+def point(policy: str, env_id: str, margin: float, scale: float, episodes: int) -> dict:
+    """``policy`` at one ignition margin on the first ``episodes`` of the 1000 validation
+    scenarios at ``scale``: the summary figures a curve needs (P(success), the fuel figures, the
+    policy's deadline misses and solver failures where it counts them)."""
     from baselines import BASELINES
     from softland_env.harness import ScenarioSet
     from softland_env.scoring import success
@@ -114,27 +116,19 @@ def compute(
     points = []
     if workers == 1:
         for job in jobs:
-            points.append(_point(*job))
+            points.append(point(*job))
             if bar is not None:
                 bar.update(1)
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
 
-        saved = os.environ.get("OMP_NUM_THREADS")
-        os.environ["OMP_NUM_THREADS"] = "1"  # the workers are the parallelism (read at start)
-        try:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                for future in as_completed([pool.submit(_point, *job) for job in jobs]):
-                    points.append(future.result())
-                    if bar is not None:
-                        bar.update(1)
-        finally:
-            if saved is None:
-                os.environ.pop("OMP_NUM_THREADS", None)
-            else:
-                os.environ["OMP_NUM_THREADS"] = saved
+        from softland_env.processes import spawned_pool
+
+        with spawned_pool(workers) as pool:
+            for future in as_completed([pool.submit(point, *job) for job in jobs]):
+                points.append(future.result())
+                if bar is not None:
+                    bar.update(1)
     if bar is not None:
         bar.close()
     at = {(p["margin"], p["scale"]): p for p in points}

@@ -407,19 +407,16 @@ def same_scenario_curves(
     """The env's frontier policies swept at a stored curve's margins on its own scenarios (the
     first ``entry["episodes"]`` of the 1000 validation scenarios per level): the like-for-like
     comparison with the stored curve (cheap: these laws fly in batch)."""
-    from baselines import classical as build
+    from baselines.stored_frontier import point
 
     n = int(entry["episodes"])
-    x1_set = ScenarioSet(env_id, 1000, "validation", dispersion_scale=1.0)
-    x3_set = ScenarioSet(env_id, 1000, "validation", dispersion_scale=3.0, bounds=False)
     curves: dict[str, list[tuple[float, float, float]]] = {}
     for name in frontier_policies(env_id):
         curves[name] = []
         for margin, _fuel, _p in entry["curve"]:
-            law = build(name, x1_set.params, ignition_margin=margin)
-            x1 = x1_set.evaluate(law, first=n).summary
-            x3 = x3_set.evaluate(law, first=n).summary
-            curves[name].append((float(margin), float(x1[fuel_key]), success(x3)))
+            x1 = point(name, env_id, float(margin), 1.0, n)
+            x3 = point(name, env_id, float(margin), 3.0, n)
+            curves[name].append((float(margin), float(x1[fuel_key]), x3["p_success"]))
     return curves
 
 
@@ -427,10 +424,6 @@ def _known_when_spawned(env_id: str) -> bool:
     """Whether a fresh interpreter knows ``env_id`` on importing softland: its family is one of
     the package's own (registered by ``softland_env``'s import), not one registered at run time."""
     return family_of_id(env_id).params_class.__module__.startswith("softland_env.")
-
-
-#: Threads per worker process: the workers are the parallelism (one core each).
-_WORKER_THREADS = {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def leaderboard_sections(
@@ -467,38 +460,28 @@ def leaderboard_sections(
         for env_id, part, job, kwargs in jobs:
             done[env_id, part] = job(env_id, progress=progress, **kwargs)
     else:
-        import multiprocessing
-        import os
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
 
-        saved = {k: os.environ.get(k) for k in _WORKER_THREADS}
-        os.environ.update(_WORKER_THREADS)  # the spawned workers read them at start
-        try:
-            context = multiprocessing.get_context("spawn")  # no fork of a process with threads
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                futures = {
-                    pool.submit(job, env_id, **kwargs): (env_id, part)
-                    for env_id, part, job, kwargs in spread
-                }
-                for env_id, part, job, kwargs in here:  # while the workers fly theirs
-                    done[env_id, part] = job(env_id, **kwargs)
-                bar = None
-                if progress:
-                    from tqdm.auto import tqdm
+        from softland_env.processes import spawned_pool
 
-                    bar = tqdm(total=len(futures), desc=f"leaderboard ({workers} workers)")
-                for future in as_completed(futures):
-                    done[futures[future]] = future.result()
-                    if bar is not None:
-                        bar.update(1)
+        with spawned_pool(workers) as pool:
+            futures = {
+                pool.submit(job, env_id, **kwargs): (env_id, part)
+                for env_id, part, job, kwargs in spread
+            }
+            for env_id, part, job, kwargs in here:  # while the workers fly theirs
+                done[env_id, part] = job(env_id, **kwargs)
+            bar = None
+            if progress:
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=len(futures), desc=f"leaderboard ({workers} workers)")
+            for future in as_completed(futures):
+                done[futures[future]] = future.result()
                 if bar is not None:
-                    bar.close()
-        finally:
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+                    bar.update(1)
+            if bar is not None:
+                bar.close()
     out = {}
     for env_id in env_ids:
         ranked, curves = done[env_id, "ranking"], done.get((env_id, "frontier"))
