@@ -48,7 +48,9 @@ BC_SEED = 777
 #: (agents.train's ``warm_start``) uses the transform of the RL run's wrapper instead.
 ACTION_TRANSFORM = "stay_lit"
 TRANSFORM_CHOICES = ("stay_lit", "lit_throttle", "started_throttle")
-#: What the imitation can learn from: "auto" (the env's one-phase guidance) or a classical name.
+#: What the imitation can learn from: "auto" (the env's one-phase guidance) or a classical name;
+#: besides these, a learned policy: a shipped agent's name or a path to its .zip / .npz
+#: (:class:`LearnedTeacher`).
 TEACHERS = ("auto", *CLASSICAL)
 #: Where the fit's squared error is taken: on the deterministic action (PPO: the Gaussian mean
 #: clipped to [-1, 1]; SAC: its tanh), or on the raw output (PPO: the mean unclipped; SAC: the
@@ -85,9 +87,9 @@ class ImitateArgs:
     )
     teacher: str = arg(
         "auto",
-        "classical policy imitated (auto: guidance on v0, filtered-guidance on Hard, "
-        "cascade-guidance on the planar env)",
-        choices=TEACHERS,
+        "policy imitated: auto (guidance on v0, filtered-guidance on Hard, cascade-guidance on "
+        "the planar env), a classical name, or a learned policy (a shipped agent's name, such as "
+        "ppo-jax, or a path to a .zip / .npz)",
     )
     teacher_switch_margin: float | None = arg(
         None, "the teacher's two-phase switch margin in place of its own (baselines.common)"
@@ -120,8 +122,13 @@ class ImitateArgs:
                 f"action_transform must be one of {TRANSFORM_CHOICES}, "
                 f"got {self.action_transform!r}"
             )
-        if self.teacher not in TEACHERS:
-            raise ValueError(f"teacher must be one of {list(TEACHERS)}, got {self.teacher!r}")
+        if self.teacher not in TEACHERS and not _is_learned(self.teacher):
+            from agents.policy import available
+
+            raise ValueError(
+                f"teacher must be one of {list(TEACHERS)}, a shipped agent ({available()}) "
+                f"or a path to a .zip / .npz, got {self.teacher!r}"
+            )
         if not self.dispersion_scale >= 0:
             raise ValueError(f"dispersion_scale must be >= 0, got {self.dispersion_scale!r}")
 
@@ -130,22 +137,67 @@ class ImitateArgs:
         return Path(self.output_dir if self.output_dir is not None else f"runs/bc_{self.algo}")
 
 
+def _is_learned(teacher: str) -> bool:
+    """Whether ``teacher`` names a learned policy: a path to a model file, or a shipped agent."""
+    from agents.policy import available
+
+    if teacher.endswith((".zip", ".npz")) or "/" in teacher:
+        return True
+    return teacher in available()
+
+
+class LearnedTeacher:
+    """A learned policy as a DAgger teacher (policy distillation): its deterministic action in
+    the env's action space, its recurrent state (a frame stack) carried along the flown episode.
+
+    ``source``: a shipped agent's name, resolved per env as ``softland ... --policy`` resolves it
+    (``ppo-jax`` is ``ppo-jax-planar`` on SoftLandingPlanar-v0), or a path to its file."""
+
+    #: A learned teacher has no lit-engine memory to be told about (cf. the classical laws).
+    lit_memory_slot = None
+    ignition_margin = None
+    switch_margin = None
+
+    def __init__(self, source: str, env_id: str) -> None:
+        from agents.make_card import default_stem
+        from agents.policy import available, load
+
+        stem = default_stem(source, env_id)
+        if source not in available() or stem not in available():
+            stem = source  # a path, or a name already carrying its tier
+        self.policy = load(stem)
+        trained_on = getattr(self.policy, "meta", {}).get("env")
+        if trained_on is not None and trained_on != env_id:
+            raise ValueError(f"teacher {stem!r} was trained on {trained_on}, not on {env_id}")
+        self.name = Path(stem).stem if stem.endswith((".zip", ".npz")) else stem
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.policy.predict(
+            observation, state=state, episode_start=episode_start, deterministic=True
+        )
+
+
 def teacher_for(
     env_id: str,
     teacher: str = "auto",
     switch_margin: float | None = None,
     ignition_margin: float | None = None,
 ) -> Any:
-    """The classical policy imitated on ``env_id``: ``teacher``, a name of
-    :data:`baselines.CLASSICAL`, or "auto": ``baselines.guidance`` on SoftLanding-v0,
-    ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on the Hard tier,
-    and on another family its first guidance law of :data:`baselines.BASELINES`
+    """The policy imitated on ``env_id``: ``teacher``, a name of :data:`baselines.CLASSICAL`,
+    a learned policy (:class:`LearnedTeacher`), or "auto": ``baselines.guidance`` on
+    SoftLanding-v0, ``baselines.filtered_guidance`` (Kalman filter, delay and lag anticipated) on
+    the Hard tier, and on another family its first guidance law of :data:`baselines.BASELINES`
     (``cascade-guidance`` on the planar env).
     ``switch_margin`` (the two-phase switch, :func:`baselines.common.two_phase_flow`) and
-    ``ignition_margin``: the teacher's, in place of its own (None: its own)."""
+    ``ignition_margin``: the teacher's, in place of its own (None: its own; a learned teacher has
+    neither)."""
     from baselines import BASELINES, classical
     from softland_env import env_params
 
+    if teacher not in TEACHERS and _is_learned(teacher):
+        if switch_margin is not None or ignition_margin is not None:
+            raise ValueError(f"a learned teacher ({teacher!r}) has no switch or ignition margin")
+        return LearnedTeacher(teacher, env_id)
     params = env_params(env_id)
     if teacher == "auto":
         family = family_of_id(env_id).name
@@ -202,9 +254,9 @@ class _DaggerRecorder:
         obs = np.asarray(observation, dtype=np.float32)
         slots = observation_slots(obs.shape[1])
         teacher_mem, student_state, stack = state if state is not None else (None, None, None)
-        if self.student is not None and teacher_mem is not None:
-            teacher_mem = np.array(teacher_mem, copy=True)
-            slot = self.teacher.lit_memory_slot  # the teacher knows the engine was started
+        slot = self.teacher.lit_memory_slot
+        if self.student is not None and teacher_mem is not None and slot is not None:
+            teacher_mem = np.array(teacher_mem, copy=True)  # the teacher knows the engine started
             started = (obs[:, slots["throttle"]] > 0) | (
                 obs[:, slots["ignitions_left"]] < 1.0 - 1e-6
             )

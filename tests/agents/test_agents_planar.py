@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 import agents
-from agents.bc import collect, observation_slots, teacher_for
+from agents.bc import ImitateArgs, LearnedTeacher, collect, observation_slots, teacher_for
 from agents.make_card import CHECK_KEYS, front_matter
 from agents.wrappers import lit_throttle, policy_action
 from softland import registry
@@ -82,6 +82,28 @@ def test_the_imitation_teaches_cascade_guidance_on_the_planar_observation():
     assert np.all(obs[:, slots["altitude"]] > 0)  # only the flying cycles are labelled
     # the teacher flies its own episodes: its labels, transformed back, are its actions there
     assert np.all(np.abs(act) <= 1.0 + 1e-6) and np.any(act[:, 1] != 0) and np.any(act[:, 2] != 0)
+
+
+def test_a_learned_policy_teaches_from_the_same_stack_of_observations():
+    """Distillation: ppo-jax (4 stacked observations) labels the frames the student sees, and
+    its labels, flown through the transform, are its own actions on those frames."""
+    teacher = teacher_for(ENV, "ppo-jax")  # resolved per env, as --policy ppo-jax is
+    assert isinstance(teacher, LearnedTeacher) and teacher.name == "ppo-jax-planar"
+    policy = teacher.policy
+    assert policy.frame_stack == 4
+    obs, act = collect(None, 3, 5, 1.0, "lit_throttle", ENV, frame_stack=4, teacher=teacher)
+    assert obs.shape[1] == 4 * 13 and act.shape == (obs.shape[0], 3)
+    newest = obs[:, -13:]
+    assert np.all(newest[:, observation_slots(13)["altitude"]] > 0)
+    own = lit_throttle(newest, np.clip(policy.mean_action(obs), -1, 1).astype(np.float32))
+    np.testing.assert_allclose(lit_throttle(newest, act), own, atol=1e-5)
+    assert np.any(newest[:, 7] > 0)  # the engine burns in these episodes
+    with pytest.raises(ValueError, match="trained on SoftLandingPlanar-v0"):
+        teacher_for("SoftLanding-v0", "ppo-jax-planar")
+    with pytest.raises(ValueError, match="no switch or ignition margin"):
+        teacher_for(ENV, "ppo-jax", switch_margin=0.0)
+    with pytest.raises(ValueError, match="a shipped agent"):
+        ImitateArgs(env=ENV, teacher="no-such-agent")
 
 
 def test_the_registry_finds_the_planar_agents_by_their_names():
