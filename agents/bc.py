@@ -159,8 +159,7 @@ class LearnedTeacher:
     switch_margin = None
 
     def __init__(self, source: str, env_id: str) -> None:
-        from agents.make_card import default_stem
-        from agents.policy import available, load
+        from agents.policy import available, default_stem, load
 
         stem = default_stem(source, env_id)
         if source not in available() or stem not in available():

@@ -35,11 +35,12 @@ import yaml
 
 from agents.policy import (
     PRETRAINED_DIR,
+    default_stem,
     load,
     saved_action_transform,
     vecnormalize_path,
 )
-from softland_env import ENV_ID, HARD_ENV_ID
+from softland_env import ENV_ID
 from softland_env.scoring import rank_key
 
 TEST_EPISODES = 1000
@@ -181,17 +182,6 @@ def median_seed(report: Mapping[str, Any]) -> tuple[dict[str, Any], list[int]]:
 
     ordered = sorted(per_seed, key=key)
     return dict(ordered[(len(ordered) - 1) // 2]), [int(r["seed"]) for r in ordered]
-
-
-def default_stem(name: str, env_id: str) -> str:
-    """``name`` on SoftLanding-v0, ``<name>-<tier>`` elsewhere: ``ppo-hard`` on
-    SoftLandingHard-v0, ``ppo-planar`` on SoftLandingPlanar-v0."""
-    if env_id == ENV_ID:
-        return name
-    if env_id == HARD_ENV_ID:
-        return f"{name}-hard"
-    tier = env_id.removeprefix("SoftLanding").split("-")[0].lower()
-    return f"{name}-{tier}" if tier else name
 
 
 def write_card(

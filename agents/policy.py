@@ -49,6 +49,7 @@ __all__ = [
     "InferencePolicy",
     "algo_class",
     "available",
+    "default_stem",
     "detect_algo",
     "load",
     "model_card",
@@ -75,6 +76,20 @@ def available() -> list[str]:
     """Names of the shipped pretrained agents, sorted: SB3 models (``agents/pretrained/<name>.zip``)
     and numpy policies (``<name>.npz``, :mod:`agents.npz_policy`)."""
     return sorted(p.stem for pattern in ("*.zip", "*.npz") for p in PRETRAINED_DIR.glob(pattern))
+
+
+def default_stem(name: str, env_id: str) -> str:
+    """The file stem of the agent ``name`` of ``env_id``: ``name`` on SoftLanding-v0,
+    ``<name>-<tier>`` elsewhere (``ppo-hard`` on SoftLandingHard-v0, ``ppo-planar`` on
+    SoftLandingPlanar-v0)."""
+    from softland_env import ENV_ID, HARD_ENV_ID
+
+    if env_id == ENV_ID:
+        return name
+    if env_id == HARD_ENV_ID:
+        return f"{name}-hard"
+    tier = env_id.removeprefix("SoftLanding").split("-")[0].lower()
+    return f"{name}-{tier}" if tier else name
 
 
 def model_card(name: str) -> dict[str, Any]:
