@@ -12,27 +12,42 @@ import os
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-#: Fixtures that start a local Ray cluster of 2 CPUs.
-RAY_FIXTURES = {"ray_cluster", "ray_local"}
+#: Costly fixtures -> the xdist group of the tests that use them: each group runs in one worker,
+#: so the fixture is made once (a module fixture is made again in each worker that needs it).
+GROUPS = {
+    "ray_cluster": "ray",  # a local Ray cluster of 2 CPUs
+    "ray_local": "ray",
+    "leaderboard_runs": "leaderboard",  # two leaderboards
+}
 
 
 def pytest_collection_modifyitems(config, items):
-    """The tests on a local Ray cluster run in one xdist worker, one after another (the suite
-    schedules by xdist group, below), and first: two 2-CPU clusters at once on the 2 cores of CI
-    slowed each Ray test several-fold, and the longest group started last ended the run last."""
-    ray_tests = [item for item in items if RAY_FIXTURES & set(item.fixturenames)]
-    for item in ray_tests:
-        item.add_marker(pytest.mark.xdist_group("ray"))
-    ids = {id(item) for item in ray_tests}
-    items[:] = ray_tests + [item for item in items if id(item) not in ids]
+    """The tests of each of :data:`GROUPS` run in one xdist worker, one after another (the suite
+    schedules by xdist group, below), and first. Two 2-CPU Ray clusters at once on the 2 cores of
+    CI slowed each Ray test several-fold, the leaderboard fixture was made in both workers, and a
+    long group that starts last ends the run last."""
+    grouped: dict[str, list] = {name: [] for name in dict.fromkeys(GROUPS.values())}
+    for item in items:
+        group = next((GROUPS[f] for f in item.fixturenames if f in GROUPS), None)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            grouped[group].append(item)
+    first = [item for members in grouped.values() for item in members]
+    ids = {id(item) for item in first}
+    items[:] = first + [item for item in items if id(item) not in ids]
+
+
+def pytest_configure(config):
+    """``-n 2`` (which pytest-xdist turns into ``--dist load``) schedules as ``--dist loadgroup``:
+    an xdist group stays on one worker. The workers parse the command line again, so they are
+    told (below) to send the group names the controller schedules by."""
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is not None:
+        config.option.loadgroup = bool(workerinput.get("softland_loadgroup"))
+    elif getattr(config.option, "dist", "no") == "load":
+        config.option.dist = "loadgroup"
 
 
 @pytest.hookimpl(optionalhook=True)
-def pytest_xdist_make_scheduler(config, log):
-    """``-n 2`` schedules as ``--dist loadgroup`` (an xdist group stays on one worker), unless
-    another ``--dist`` is asked for."""
-    from xdist.scheduler import LoadGroupScheduling
-
-    if config.getoption("dist") != "load":
-        return None
-    return LoadGroupScheduling(config, log)
+def pytest_configure_node(node):
+    node.workerinput["softland_loadgroup"] = node.config.getoption("dist") == "loadgroup"
