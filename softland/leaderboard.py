@@ -276,6 +276,48 @@ class Frontier:
         )
         return "yes" if beats and not dominated else ("no" if dominated else "on it")
 
+    def record(self) -> dict[str, Any]:
+        """The frontier as data (results/frontier.json): the axes, each curve (swept here or
+        stored) and each policy's point with its verdict against every curve. No wall times: the
+        same leaderboard gives the same bytes."""
+        judged = list(self.curves) + list(self.stored)
+
+        def points(curve: list[tuple[float, float, float]]) -> list[dict[str, float]]:
+            return [{"ignition_margin": m, "fuel": f, "p_success_x3": p} for m, f, p in curve]
+
+        return {
+            "validation_episodes": self.episodes,
+            "fuel": {"key": self.fuel_key, "label": self.fuel_names[3], "at": "x1"},
+            "success": {"label": self.success_names[3], "at": "x3"},
+            "curves": {
+                c: {"scenarios": self.episodes, "points": points(self.curves[c])}
+                for c in self.curves
+            },
+            "stored_curves": {
+                c: {
+                    "scenarios": entry["episodes"],
+                    "command": entry["command"],
+                    "version": entry["version"],
+                    "points": points(self.curve(c)),
+                    "same_scenarios": {
+                        other: points(curve)
+                        for other, curve in entry.get("same_scenarios", {}).items()
+                    },
+                }
+                for c, entry in self.stored.items()
+            },
+            "policies": {
+                name: {
+                    "fuel": f,
+                    "p_success_x3": p,
+                    "beats": {c: self.verdict(c, f, p) for c in judged},
+                }
+                for name, f, p in self.points
+            },
+            "not_flown": [n for n in self.left_out if n not in self.stored],
+            "not_drawn": list(self.stale),
+        }
+
 
 def guidance_frontier(
     entries: list[Entry],
@@ -632,7 +674,8 @@ def write_outputs(
 ) -> dict[str, Path]:
     """Write the leaderboard of each env of ``sections`` (env id -> ranked entries): one markdown
     file with a section per env, one CSV and one JSON with an ``env`` level, and per env a
-    landing-speed CDF and a fuel-versus-soft-landing plot."""
+    landing-speed CDF and a fuel-versus-soft-landing plot; with ``frontiers``, their plots and
+    ``frontier.json`` (:meth:`Frontier.record` per env)."""
     from softland import plots
 
     out = Path(output_dir)
@@ -693,6 +736,14 @@ def write_outputs(
         indent=2,
         sort_keys=True,
     )
+    if frontiers:
+        paths["frontier_json"] = out / "frontier.json"
+        write_json(
+            paths["frontier_json"],
+            stored_figures({env_id: fr.record() for env_id, fr in frontiers.items()}),
+            indent=2,
+            sort_keys=True,
+        )
     scale = scales[0]
     for env_id, entries in sections.items():
         _note, suffix = ENV_NOTES.get(env_id, ("", "_" + env_id.lower()))

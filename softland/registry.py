@@ -108,7 +108,8 @@ def _agent_spec(stem: str, env_id: str) -> PolicySpec:
     card = agents.model_card(stem)
     how = "DAgger imitation of guidance" if "DAgger" in card.get("notes", "") else "RL"
     if card.get("warm_start"):
-        how = "RL fine-tuned from an imitation start"
+        teacher = str(card["warm_start"].get("method") or "").removeprefix("dagger-from-")
+        how = f"RL fine-tuned from an imitation of {teacher}" if teacher else "RL fine-tuned"
     trained, name = agent_env(stem), agent_name(stem)
     if trained == env_id:
         return PolicySpec(name, "agent", f"pretrained ({how})", lambda _params: agents.load(stem))

@@ -346,6 +346,16 @@ def test_frontier_verdicts_on_a_constructed_curve():
     md = frontier_markdown(fr)
     assert "| margin | guidance: fuel/same-speed x1 | guidance: P(Vk<=2) x3 % | other:" in md
     assert "| agent | 1.0150 | 100.0 | yes | yes |" in md
+    record = fr.record()  # results/frontier.json: the same curves and verdicts as data
+    assert record["policies"] == {
+        "agent": {"fuel": 1.015, "p_success_x3": 1.0, "beats": {"guidance": "yes", "other": "yes"}}
+    }
+    assert record["curves"]["guidance"]["points"][1] == {
+        "ignition_margin": 0.95,
+        "fuel": 1.02,
+        "p_success_x3": 0.99,
+    }
+    assert record["stored_curves"] == {} and record["fuel"]["at"] == "x1"
 
 
 def test_a_costly_policy_flies_the_first_scenarios_of_each_set():

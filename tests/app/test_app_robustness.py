@@ -33,6 +33,7 @@ LEADERBOARD_FILES = (
     "frontier.png",
     "frontier_hard.png",
     "frontier_planar.png",
+    "frontier.json",
     "leaderboard_planar_cdf.png",
     "fuel_vs_soft_planar.png",
 )
@@ -132,6 +133,20 @@ def _check_leaderboard_says(first: Path) -> None:
     assert re.search(
         r"\| 1 \| (cascade|convex)-guidance \|", md.split("## SoftLandingPlanar-v0")[1]
     )
+    # the frontiers as data: the same curves and verdicts as the markdown's tables
+    frontiers = json.loads((first / "frontier.json").read_text())
+    assert set(frontiers) == {"SoftLanding-v0", "SoftLandingHard-v0", "SoftLandingPlanar-v0"}
+    planar = frontiers["SoftLandingPlanar-v0"]
+    curve = planar["curves"]["cascade-guidance"]["points"]
+    assert len(curve) >= 2 and planar["success"]["at"] == "x3"
+    planar_md = md.split("## SoftLandingPlanar-v0")[1]
+    m, fuel = curve[0], "{:.0f}" if planar["fuel"]["key"] == "fuel_mean" else "{:.4f}"
+    row = f"| {m['ignition_margin']:g} | {fuel.format(m['fuel'])} | {100 * m['p_success_x3']:.1f} |"
+    assert row in planar_md
+    for name, point in frontiers["SoftLanding-v0"]["policies"].items():
+        verdicts = " | ".join(point["beats"].values())
+        assert f"| {name} | {point['fuel']:.4f} | {100 * point['p_success_x3']:.1f} | " in v0
+        assert verdicts in v0
 
 
 # -- bad input: a clear error naming what is wrong, and no partial output --------------------------
