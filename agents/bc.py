@@ -159,13 +159,16 @@ class LearnedTeacher:
     switch_margin = None
 
     def __init__(self, source: str, env_id: str) -> None:
-        from agents.policy import available, default_stem, load
+        from agents.policy import available, default_stem, load, model_card
 
         stem = default_stem(source, env_id)
         if source not in available() or stem not in available():
             stem = source  # a path, or a name already carrying its tier
         self.policy = load(stem)
-        trained_on = getattr(self.policy, "meta", {}).get("env")
+        if stem in available():  # a shipped agent: its card says where it was trained
+            trained_on = model_card(stem).get("env", ENV_ID)
+        else:  # a file: a numpy policy records it, an SB3 zip does not
+            trained_on = getattr(self.policy, "meta", {}).get("env")
         if trained_on is not None and trained_on != env_id:
             raise ValueError(f"teacher {stem!r} was trained on {trained_on}, not on {env_id}")
         self.name = Path(stem).stem if stem.endswith((".zip", ".npz")) else stem

@@ -100,6 +100,8 @@ def test_a_learned_policy_teaches_from_the_same_stack_of_observations():
     assert np.any(newest[:, 7] > 0)  # the engine burns in these episodes
     with pytest.raises(ValueError, match="trained on SoftLandingPlanar-v0"):
         teacher_for("SoftLanding-v0", "ppo-jax-planar")
+    with pytest.raises(ValueError, match="trained on SoftLanding-v0, not on SoftLandingPlanar"):
+        teacher_for(ENV, "sac-scratch")  # an SB3 zip of v0's: its card says so
     with pytest.raises(ValueError, match="no switch or ignition margin"):
         teacher_for(ENV, "ppo-jax", switch_margin=0.0)
     with pytest.raises(ValueError, match="a shipped agent"):
