@@ -382,14 +382,24 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help=_policy_help(),
     )
-    ev.add_argument("--episodes", type=int, default=1000)
+    ev.add_argument("--episodes", type=int, default=1000, help="scenarios flown (default 1000)")
     ev.add_argument("--seed", type=int, default=None, help="scenario seed (default: the split's)")
-    ev.add_argument("--split", choices=("test", "validation"), default="test")
-    ev.add_argument("--dispersion-scale", type=float, default=1.0)
+    ev.add_argument(
+        "--split",
+        choices=("test", "validation"),
+        default="test",
+        help="scenario set: test (report on it) or validation (tune on it); default test",
+    )
+    ev.add_argument(
+        "--dispersion-scale",
+        type=float,
+        default=1.0,
+        help="the study's dispersions times this (default 1)",
+    )
     ev.add_argument("--scenario-file", help="JSON list of scenarios in the env's format")
     ev.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     ev.add_argument("--output", help="folder for the per-episode CSV and the summary JSON")
-    ev.add_argument("--no-progress", action="store_true")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
     ev.add_argument(
         "--env",
         choices=env_ids(),  # every id registered by now, a family imported after softland too
@@ -450,20 +460,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     rp = sub.add_parser("reproduce", help="the study's cases 1-3, table, figures and report")
-    rp.add_argument("--episodes", type=int, default=1000)
-    rp.add_argument("--seed", type=int, default=None)
-    rp.add_argument("--json", action="store_true")
-    rp.add_argument("--report", default="docs/reproduction.md")
-    rp.add_argument("--figures-dir", default="docs/figures")
+    rp.add_argument("--episodes", type=int, default=1000, help="scenarios per case (default 1000)")
+    rp.add_argument(
+        "--seed", type=int, default=None, help="scenario seed (default: the test set's)"
+    )
+    rp.add_argument("--json", action="store_true", help="print the table as one JSON object")
+    rp.add_argument("--report", default="docs/reproduction.md", help="the report written")
+    rp.add_argument("--figures-dir", default="docs/figures", help="where its figures go")
     rp.add_argument("--no-report", action="store_true", help="print only; write no files")
 
     lb = sub.add_parser("leaderboard", help="every policy on the test set at x1, x2, x3 dispersion")
-    lb.add_argument("--episodes", type=int, default=1000)
-    lb.add_argument("--scales", type=float, nargs="+", default=[1.0, 2.0, 3.0])
+    lb.add_argument(
+        "--episodes",
+        type=int,
+        default=1000,
+        help="test scenarios per dispersion level and env (default 1000; the costly laws fly the "
+        "first 100 of them)",
+    )
+    lb.add_argument(
+        "--scales",
+        type=float,
+        nargs="+",
+        default=[1.0, 2.0, 3.0],
+        help="dispersion levels (default 1 2 3)",
+    )
     lb.add_argument("--policy", action="append", help="also rank this saved SB3 model (.zip)")
-    lb.add_argument("--output-dir", default="results")
+    lb.add_argument("--output-dir", default="results", help="where the files go (default results)")
     lb.add_argument("--no-agents", action="store_true", help="leave out the pretrained agents")
-    lb.add_argument("--no-progress", action="store_true")
+    lb.add_argument("--no-progress", action="store_true", help="no progress bar")
     lb.add_argument(
         "--workers",
         type=int,
