@@ -252,6 +252,16 @@ class Frontier:
         return [(float(m), float(f), float(p)) for m, f, p in self.stored[classical]["curve"]]
 
     @property
+    def judged(self) -> list[str]:
+        """The classical laws every policy is judged against: swept here, then stored."""
+        return list(self.curves) + list(self.stored)
+
+    @property
+    def not_flown(self) -> list[str]:
+        """The costly policies left out of the sweep that have no stored curve either."""
+        return [n for n in self.left_out if n not in self.stored]
+
+    @property
     def fuel_names(self) -> tuple[str, str, str, str]:
         return FRONTIER_FUEL_KEYS[self.fuel_key]
 
@@ -280,7 +290,6 @@ class Frontier:
         """The frontier as data (results/frontier.json): the axes, each curve (swept here or
         stored) and each policy's point with its verdict against every curve. No wall times: the
         same leaderboard gives the same bytes."""
-        judged = list(self.curves) + list(self.stored)
 
         def points(curve: list[tuple[float, float, float]]) -> list[dict[str, float]]:
             return [{"ignition_margin": m, "fuel": f, "p_success_x3": p} for m, f, p in curve]
@@ -310,11 +319,11 @@ class Frontier:
                 name: {
                     "fuel": f,
                     "p_success_x3": p,
-                    "beats": {c: self.verdict(c, f, p) for c in judged},
+                    "beats": {c: self.verdict(c, f, p) for c in self.judged},
                 }
                 for name, f, p in self.points
             },
-            "not_flown": [n for n in self.left_out if n not in self.stored],
+            "not_flown": self.not_flown,
             "not_drawn": list(self.stale),
         }
 
@@ -584,7 +593,7 @@ def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") 
                 for curve in entry.get("same_scenarios", {}).values()
             )
             lines.append(f"| {level:g} | {fuel.format(stored_fuel)} | {100 * stored_p:.1f} |{same}")
-    judged = names + list(frontier.stored)
+    judged = frontier.judged
     lines += [
         "",
         f"| policy | {frontier.fuel_names[1]} | {frontier.success_names[1]} % | "
@@ -595,10 +604,9 @@ def frontier_markdown(frontier: Frontier, figure: str = "results/frontier.png") 
     for name, f, p in frontier.points:
         verdicts = " | ".join(frontier.verdict(c, f, p) for c in judged)
         lines.append(f"| {name} | {fuel.format(f)} | {100 * p:.1f} | {verdicts} |")
-    left_out = [n for n in frontier.left_out if n not in frontier.stored]
-    if left_out:
+    if frontier.not_flown:
         lines.append(
-            f"\nNot flown here: {', '.join(left_out)} (too costly for "
+            f"\nNot flown here: {', '.join(frontier.not_flown)} (too costly for "
             f"{frontier.episodes} scenarios per level; the leaderboard's rows above compare it "
             "with the best policy on the scenarios it flew)."
         )
