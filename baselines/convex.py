@@ -37,13 +37,19 @@ turn rate and the gimbal's side force, tracked worse, docs/baselines.md) the pla
 the vertical channel alone (on the pad's line, at rest sideways). The cascade's attitude loop
 turns the tilt into gimbal and thruster commands. Before ignition the policy is the cascade's.
 
-**The deadline.** Each SOCP call has a wall-clock ``deadline`` (Clarabel's ``time_limit``, and the
-call's own time checked against it): a call past it, or a failed one, is discarded and the last
-plan is held (the cascade's law where there is none yet). The calls' times, the misses and the
-failures are counted on the policy (:attr:`ConvexGuidancePolicy.solve_times`,
-:attr:`ConvexGuidancePolicy.deadline_misses`, :attr:`ConvexGuidancePolicy.failures`). Since the
-deadline is wall clock, a heavily loaded machine can change the figures (a held plan flies
-where a fresh one would have): the misses are reported with them.
+**The deadline.** Each SOCP call has a budget of ``iteration_budget`` interior-point iterations
+(Clarabel's ``max_iter``): a call that reaches it, or a failed one, is discarded and the last plan
+is held (the cascade's law where there is none yet). The budget stands for the flight computer's
+wall-clock ``deadline`` in a unit every machine counts alike, so that a flight is the same on a
+loaded machine as on an idle one (a wall-clock rule made the figures depend on the load). The
+wall time of every call is still measured and compared with ``deadline``: calls past it are
+counted as overruns, and flown. With ``real_time=True`` the wall-clock deadline is enforced as
+well (Clarabel's ``time_limit``, the call's own time checked), as on a flight computer; the
+figures then depend on the machine and its load. The calls' times and iterations, the misses,
+the overruns and the failures are counted on the policy
+(:attr:`ConvexGuidancePolicy.solve_times`, :attr:`ConvexGuidancePolicy.solve_iterations`,
+:attr:`ConvexGuidancePolicy.deadline_misses`, :attr:`ConvexGuidancePolicy.wall_overruns`,
+:attr:`ConvexGuidancePolicy.failures`).
 
 Measured figures and commands: docs/baselines.md, "convex-guidance".
 """
@@ -64,6 +70,7 @@ from softland_env.planar.params import PlanarParams
 DEFAULT_SETTINGS: dict[str, float] = {
     "nodes": 20,  # SOCP nodes over the burn left
     "replan_period": 0.48,  # s between solves (12 control cycles)
+    "iteration_budget": 50,  # Clarabel iterations per SOCP call: the deterministic deadline
     "deadline": 0.24,  # s of wall clock per SOCP call: half the replanning period
     "thrust_margin": 0.97,  # planned flow cap / max_flow
     "cone": 5.0,  # deg, the planned thrust's largest angle from the vertical
@@ -75,6 +82,7 @@ DEFAULT_SETTINGS: dict[str, float] = {
 SETTING_RANGES: dict[str, tuple[float, float, bool]] = {
     "nodes": (5.0, 200.0, False),
     "replan_period": (0.0, math.inf, True),
+    "iteration_budget": (1.0, 10000.0, False),
     "deadline": (0.0, math.inf, True),
     "thrust_margin": (0.6, 1.0, True),
     "cone": (0.0, 90.0, True),
@@ -118,9 +126,13 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
 
     name = "convex-guidance"
 
-    def __init__(self, stage: PlanarParams | None = None, **settings: float) -> None:
+    def __init__(
+        self, stage: PlanarParams | None = None, *, real_time: bool = False, **settings: float
+    ) -> None:
         """``settings``: any of :data:`DEFAULT_SETTINGS` or of the cascade's gains
-        (:data:`baselines.cascade.DEFAULT_GAINS`) in place of the shipped value."""
+        (:data:`baselines.cascade.DEFAULT_GAINS`) in place of the shipped value. ``real_time``:
+        enforce the wall-clock ``deadline`` too (the figures then depend on the machine's load;
+        default: the iteration budget alone decides, the wall time is reported)."""
         import importlib.util
 
         if (
@@ -137,6 +149,8 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         for key, value in self.settings.items():
             setattr(self, key, value)
         self.nodes = int(self.nodes)
+        self.iteration_budget = int(self.iteration_budget)
+        self.real_time = bool(real_time)
         n = self.nodes
         base = CascadeGuidancePolicy.memory_size
         # memory columns of the plan: the cycle counter, the plan's cycle, duration, whether it
@@ -147,7 +161,9 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         self.c_w = self.c_r + 2 * n
         self.memory_size = self.c_w + 2 * n
         self.solve_times: list[float] = []
+        self.solve_iterations: list[int] = []
         self.deadline_misses = 0
+        self.wall_overruns = 0
         self.failures = 0
         self._frame: tuple[Any, np.ndarray] | None = None
         self._plan_rows: np.ndarray | None = None
@@ -156,11 +172,16 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
     # -- the per-call SOCP ---------------------------------------------------------------------
 
     def _solve(self, state, mass, tf, ext, margin=None) -> dict[str, Any] | None:
-        """One SOCP call under the deadline: the plan, or None (failed or late: counted)."""
-        from softland_env.planar.reference import solve_burn
+        """One SOCP call under the deadline: the plan, or None (failed or over the budget:
+        counted)."""
+        from softland_env.planar.reference import last_solve, solve_burn
 
         s = self.stage
         cap = (self.thrust_margin if margin is None else margin) * s.max_flow
+
+        options: dict[str, float] = {"max_iter": self.iteration_budget}
+        if self.real_time:
+            options["time_limit"] = self.deadline
 
         def call() -> dict[str, Any] | None:
             try:
@@ -176,7 +197,7 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
                     # cascade's loop aims (no effect on a vertical-only plan: x = 0)
                     radius=self.aim_radius,
                     max_flow=cap,
-                    time_limit=self.deadline,
+                    **options,
                 )
             except (ValueError, ArithmeticError):
                 return None
@@ -188,8 +209,12 @@ class ConvexGuidancePolicy(CascadeGuidancePolicy):
         start = time.perf_counter()
         plan = call()
         elapsed = time.perf_counter() - start
+        status, iterations = last_solve(self.nodes)
         self.solve_times.append(elapsed)
-        if elapsed > self.deadline:
+        self.solve_iterations.append(iterations)
+        late = elapsed > self.deadline
+        self.wall_overruns += late
+        if status == "user_limit" or (self.real_time and late):
             self.deadline_misses += 1
             return None
         if plan is None:

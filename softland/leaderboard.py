@@ -491,8 +491,8 @@ def leaderboard_sections(
     None where it has none or ``frontier`` is off), in ``env_ids``' order: in this process
     (``workers`` 1) or as separate jobs (an env's ranking, an env's frontier) over up to
     ``workers`` spawned processes. The figures are the same either way: every flight is seeded
-    by its scenario set (convex-guidance's wall-clock deadline is the one thing a loaded
-    machine could change; its misses are counted)."""
+    by its scenario set, and convex-guidance's SOCPs depend neither on the process's earlier
+    solves nor on the wall clock (its deadline is an iteration budget)."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     common = {"episodes": episodes, "extra_paths": extra_paths, "include_agents": include_agents}

@@ -265,7 +265,10 @@ class _BurnProblem:
 
         start = time.perf_counter()
         try:
-            self.problem.solve(solver=cp.CLARABEL, warm_start=True, **solver_options)
+            # a new Clarabel solver every call: one updated in place keeps the equilibration of
+            # the first data it was built for (and the settings of its last call), so its
+            # results depended on the process's history of solves, by up to ~1 kg of fuel
+            self.problem.solve(solver=cp.CLARABEL, warm_start=False, **solver_options)
         except cp.SolverError:
             return False
         finally:
@@ -277,6 +280,17 @@ class _BurnProblem:
 
 
 _PROBLEMS: dict[int, _BurnProblem] = {}
+
+
+def last_solve(nodes: int) -> tuple[str, int]:
+    """The status (cvxpy's: ``"optimal"``, ``"infeasible"``, ``"user_limit"`` where Clarabel
+    stopped at its ``max_iter`` or ``time_limit``, ...) and the interior-point iterations of the
+    process's last solve of the problem of ``nodes`` nodes. (Read from cvxpy's problem, outside
+    the reference's own code, so that its formulation hash stays as it was.)"""
+    problem = _burn_problem(nodes).problem
+    stats = problem.solver_stats
+    iterations = getattr(stats, "num_iters", None) if stats is not None else None
+    return str(problem.status), int(iterations or 0)
 
 
 def _burn_problem(nodes: int) -> _BurnProblem:
@@ -704,6 +718,7 @@ __all__ = [
     "RESULT_KEYS",
     "SOLVE_TIMES",
     "fuel_reference",
+    "last_solve",
     "solve_burn",
     "solve_scenario",
 ]

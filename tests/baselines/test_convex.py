@@ -1,5 +1,6 @@
-"""convex-guidance on SoftLandingPlanar-v0: the per-call deadline, the held plan, the thrust band
-at the nodes, a nominal landing (real cvxpy and Clarabel)."""
+"""convex-guidance on SoftLandingPlanar-v0: the per-call deadline (iterations, or wall clock), the
+held plan, flights that do not depend on the process's earlier solves, the thrust band at the
+nodes, a nominal landing (real cvxpy and Clarabel)."""
 
 from __future__ import annotations
 
@@ -62,16 +63,40 @@ def test_lands_the_nominal_scenario(flown):
 def test_twenty_scenarios_within_the_deadline_or_counted(flown):
     policy, result = flown
     times = np.asarray(policy.solve_times)
-    assert times.size >= 21 * 5  # a first plan and replans in every episode
-    # every call past the deadline is a counted miss (its plan discarded, the last one held)
-    assert policy.deadline_misses == int(np.sum(times > policy.deadline))
+    iterations = np.asarray(policy.solve_iterations)
+    assert times.size == iterations.size >= 21 * 5  # a first plan and replans in every episode
+    # the deadline is the iteration budget, and every call met it (a count, the same on every
+    # machine); the wall time is measured and its overruns counted, not acted on
+    assert 0 < iterations.max() < policy.iteration_budget
+    assert policy.deadline_misses == 0
+    assert policy.wall_overruns == int(np.sum(times > policy.deadline))
     success = result.records["is_success"][:20].astype(bool)
     assert success.mean() >= 0.85
     assert result.records["soft_vertical"].all()
 
 
-def test_a_missed_deadline_holds_the_last_plan():
-    policy = ConvexGuidancePolicy()
+def test_a_flight_does_not_depend_on_what_the_process_solved_before():
+    """The same 3 scenarios flown before and after others, by new policies: the same records bit
+    for bit (a leaderboard job's figures must not depend on which jobs its process ran first)."""
+    from softland_env.planar import reference
+
+    ss = ScenarioSet(PLANAR_ENV_ID, 1000, "validation", dispersion_scale=3.0)
+    other = ScenarioSet(PLANAR_ENV_ID, 1000, "test", dispersion_scale=2.0)
+    # the process's problems built anew before each: as a fresh process whose first solves
+    # are of these scenarios, then of others (a solver's state from its first data must not
+    # carry into later flights)
+    reference._PROBLEMS.clear()
+    first = ss.evaluate(ConvexGuidancePolicy(ss.params), first=3).records
+    reference._PROBLEMS.clear()
+    other.evaluate(ConvexGuidancePolicy(other.params), first=2)
+    again = ss.evaluate(ConvexGuidancePolicy(ss.params), first=3).records
+    for key in ("fuel_used", "landing_speed", "miss_distance"):
+        np.testing.assert_array_equal(again[key], first[key], err_msg=key)
+
+
+@pytest.mark.parametrize("clock", ["iterations", "wall"])
+def test_a_missed_deadline_holds_the_last_plan(clock):
+    policy = ConvexGuidancePolicy(real_time=clock == "wall")
     # fly until the burn has a plan measured with the engine running
     obs, state, _ = _fly(
         policy, stop=lambda mem: mem[0, M_LIT] > 0 and mem[0, policy.c_measured] > 0
@@ -80,7 +105,10 @@ def test_a_missed_deadline_holds_the_last_plan():
     assert held is not None
     plan_cycle = state[0, policy.c_plan_cycle]
     # from now on every call misses: a deadline no solver meets
-    policy.deadline = 1e-9
+    if clock == "wall":
+        policy.deadline = 1e-9
+    else:
+        policy.iteration_budget = 1
     misses = policy.deadline_misses
     env = gym.make(PLANAR_ENV_ID)
     env.reset(seed=0)

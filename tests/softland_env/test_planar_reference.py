@@ -87,3 +87,17 @@ def test_a_burn_left_short_by_the_drag_update_is_lengthened():
     assert out["reachable"][0] and np.isfinite(out["fuel_reference"][0])
     # the reported burn time is the reference burn's own
     assert out["burn_time"][0] == pytest.approx(res["burn_time"])
+
+
+def test_a_scenarios_reference_does_not_depend_on_what_was_solved_before():
+    # the x3 validation scenario whose reference an in-place-updated solver moved by 1.1 kg with
+    # the scenarios solved before it (docs/baselines.md, "Drag iteration")
+    ss = ScenarioSet(PLANAR_ENV_ID, 1000, "validation", dispersion_scale=3.0)
+    ref._PROBLEMS.clear()  # as in a fresh process
+    first = ref.solve_scenario(ss.params, ss.scenarios[3])
+    ref._PROBLEMS.clear()  # a fresh process that solves others first
+    for i in (0, 1, 2):
+        ref.solve_scenario(ss.params, ss.scenarios[i])
+    again = ref.solve_scenario(ss.params, ss.scenarios[3])
+    for key in ("fuel", "miss", "ignition_altitude", "burn_time"):
+        assert again[key] == first[key], key
