@@ -38,15 +38,17 @@ the vertical channel alone (on the pad's line, at rest sideways). The cascade's 
 turns the tilt into gimbal and thruster commands. Before ignition the policy is the cascade's.
 
 **The deadline.** Each SOCP call has a budget of ``iteration_budget`` interior-point iterations
-(Clarabel's ``max_iter``): a call that reaches it, or a failed one, is discarded and the last plan
-is held (the cascade's law where there is none yet). The budget stands for the flight computer's
-wall-clock ``deadline`` in a unit every machine counts alike, so that a flight is the same on a
-loaded machine as on an idle one (a wall-clock rule made the figures depend on the load). The
-wall time of every call is still measured and compared with ``deadline``: calls past it are
-counted as overruns, and flown. With ``real_time=True`` the wall-clock deadline is enforced as
-well (Clarabel's ``time_limit``, the call's own time checked), as on a flight computer; the
-figures then depend on the machine and its load. The calls' times and iterations, the misses,
-the overruns and the failures are counted on the policy
+(Clarabel's ``max_iter``): a call that reaches it without a solution, or a failed one, is
+discarded and the last plan is held (the cascade's law where there is none yet); one that ends at
+the budget "almost solved" (within Clarabel's reduced tolerances, cvxpy's
+``optimal_inaccurate``) is flown, as a flight computer would fly the iterate it has. The budget
+stands for the flight computer's wall-clock ``deadline`` in a unit every machine counts alike, so
+that a flight is the same on a loaded machine as on an idle one (a wall-clock rule made the
+figures depend on the load). The wall time of every call is still measured and compared with
+``deadline``: calls past it are counted as overruns, and flown. With ``real_time=True`` the
+wall-clock deadline is enforced as well (Clarabel's ``time_limit``, the call's own time
+checked), as on a flight computer; the figures then depend on the machine and its load. The
+calls' times and iterations, the misses, the overruns and the failures are counted on the policy
 (:attr:`ConvexGuidancePolicy.solve_times`, :attr:`ConvexGuidancePolicy.solve_iterations`,
 :attr:`ConvexGuidancePolicy.deadline_misses`, :attr:`ConvexGuidancePolicy.wall_overruns`,
 :attr:`ConvexGuidancePolicy.failures`).

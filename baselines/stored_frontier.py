@@ -7,7 +7,8 @@ per level in every run (``softland.leaderboard.guidance_frontier``). ``convex-gu
 about 0.2 s of SOCPs an episode, so its curve is computed once, by this command, the same way on
 the first ``--episodes`` scenarios of the same validation sets (x1 for the fuel, x3 for the
 success), and stored beside this module (``frontier_data/<policy>.<env id>.json``) with a hash of
-the sources its figures depend on: the laws' modules and the env family's. :func:`load` returns
+the code its figures depend on: the laws' modules and the env family's (as syntax trees without
+docstrings: a comment or docstring edit leaves the curve current). :func:`load` returns
 a curve only where that hash is today's: a change of the law or of the physics is never drawn
 with an old curve (``softland leaderboard`` then says so, and names this command).
 """
@@ -48,9 +49,12 @@ SOURCES = {
 
 
 def sources_hash() -> str:
-    """A hash of :data:`SOURCES`' bytes, as this tree has them."""
+    """A hash of :data:`SOURCES`' code as this tree has it: each file's syntax tree without
+    docstrings (:func:`softland_env.planar.reference_store.syntax_text`), so that comments,
+    docstrings and formatting leave a stored curve current and any other edit makes it stale."""
     import baselines
     import softland_env
+    from softland_env.planar.reference_store import syntax_text
 
     roots = {
         "baselines": Path(baselines.__file__).parent,
@@ -60,8 +64,7 @@ def sources_hash() -> str:
     for package, names in SOURCES.items():
         for name in names:
             digest.update(f"{package}/{name}\0".encode())
-            # line ends as git writes them on any system
-            digest.update((roots[package] / name).read_bytes().replace(b"\r\n", b"\n"))
+            digest.update(syntax_text((roots[package] / name).read_text()).encode())
     return digest.hexdigest()[:24]
 
 

@@ -6,8 +6,9 @@
 Per scale, on the split's scenarios (the harness's ScenarioSet, as ``softland evaluate``):
 P(success), mean fuel, the failures by criterion, ``p_reachable``, ``p_success_reachable`` and
 ``fuel_reference_ratio`` where the set's convex reference is stored, the SOCP calls' wall time
-p50 / p99 and their Clarabel iterations p50 / p99 / max, the deadline misses (calls at the
-iteration budget), the wall-clock overruns (calls past ``deadline``: counted and flown, unless
+p50 / p99 and their Clarabel iterations p50 / p99 / max, the deadline misses (calls stopped by
+the iteration budget without a solution; ``calls_at_budget`` also counts those flown "almost
+solved"), the wall-clock overruns (calls past ``deadline``: counted and flown, unless
 ``--real-time``), the solver failures, and the wall time of the whole evaluation (one process,
 the batch's SOCPs solved row by row). ``--set`` overrides a setting of the policy (tuning, on
 the validation split only).
@@ -58,6 +59,8 @@ def run(policy, ss: ScenarioSet) -> dict:
             iterations_p99=float(np.percentile(iterations, 99)),
             iterations_max=int(iterations.max()),
             iteration_budget=policy.iteration_budget,
+            # calls that used the whole budget: misses, or flown "almost solved"
+            calls_at_budget=int(np.sum(iterations >= policy.iteration_budget)),
             deadline_misses=policy.deadline_misses,
             deadline_ms=policy.deadline * 1e3,
             wall_overruns=policy.wall_overruns,

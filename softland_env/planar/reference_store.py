@@ -105,6 +105,12 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
     return tree
 
 
+def syntax_text(source: str) -> str:
+    """``source`` (Python code) as its syntax tree in text, without docstrings: what a hash of
+    code should read, so that comments, docstrings and formatting do not count."""
+    return ast.dump(_strip_docstrings(ast.parse(source)), annotate_fields=False)
+
+
 def _top_level_names(node: ast.stmt) -> list[str]:
     if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
         return [node.name]
@@ -427,6 +433,7 @@ __all__ = [
     "compute",
     "entry_name",
     "formulation_hash",
+    "syntax_text",
     "locate",
     "lookup",
     "miss_reason",

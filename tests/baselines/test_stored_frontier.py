@@ -109,3 +109,13 @@ def test_the_cascade_is_swept_on_the_stored_curves_own_scenarios():
     (m93, f93, p93), (m100, f100, p100) = curves["cascade-guidance"]
     assert (m93, m100) == (0.93, 1.0) and 0.0 <= p100 <= p93 <= 1.0
     assert f100 < f93  # the later ignition burns less
+
+
+def test_the_sources_hash_reads_code_not_comments_or_docstrings():
+    from softland_env.planar.reference_store import syntax_text
+
+    src = 'def f(x):\n    """Twice x."""\n    return 2 * x  # doubled\n'
+    reworded = 'def f(x):\n    """Two times x, reworded."""\n\n    return 2 * x\n'
+    changed = 'def f(x):\n    """Twice x."""\n    return 3 * x  # doubled\n'
+    assert syntax_text(reworded) == syntax_text(src)
+    assert syntax_text(changed) != syntax_text(src)
