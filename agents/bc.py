@@ -228,6 +228,15 @@ def observation_slots(width: int) -> dict[str, int]:
     raise ValueError(f"no env family has an observation of {width} entries")
 
 
+def engine_started(observation: np.ndarray) -> np.ndarray:
+    """Per row of a batch of observations, whether the engine has been lit (it burns, or its one
+    ignition is spent): what a classical teacher is told where a student flies."""
+    slots = observation_slots(observation.shape[1])
+    return (observation[:, slots["throttle"]] > 0) | (
+        observation[:, slots["ignitions_left"]] < 1.0 - 1e-6
+    )
+
+
 class _DaggerRecorder:
     """A harness policy: records (model input, teacher action as the student's output under
     ``transform``), flies the teacher or a student.
@@ -259,10 +268,7 @@ class _DaggerRecorder:
         slot = self.teacher.lit_memory_slot
         if self.student is not None and teacher_mem is not None and slot is not None:
             teacher_mem = np.array(teacher_mem, copy=True)  # the teacher knows the engine started
-            started = (obs[:, slots["throttle"]] > 0) | (
-                obs[:, slots["ignitions_left"]] < 1.0 - 1e-6
-            )
-            teacher_mem[:, slot] = np.maximum(teacher_mem[:, slot], started)
+            teacher_mem[:, slot] = np.maximum(teacher_mem[:, slot], engine_started(obs))
         teacher, teacher_mem = self.teacher.predict(
             obs, state=teacher_mem, episode_start=episode_start
         )
@@ -401,10 +407,12 @@ def fit(
     return loss_value
 
 
-def imitate(args: ImitateArgs) -> Path:
+def imitate(args: ImitateArgs, teacher: Any | None = None) -> Path:
     """Build ``args.algo``'s SB3 model from its YAML, fit it to the guidance with DAgger, keep the
     best round on the VALIDATION set (:func:`softland_env.scoring.rank_key`); returns
-    ``output_dir/best_model.zip``."""
+    ``output_dir/best_model.zip``. ``teacher``: a teacher object in place of ``args.teacher``
+    (SB3's ``predict``, batched, and the attributes of :class:`LearnedTeacher`: ``name``,
+    ``lit_memory_slot``, ``ignition_margin``, ``switch_margin``)."""
     torch.set_num_threads(1)  # measured: 2 threads on this 2-core box are 6-95x slower
     algo, seed, episodes, dispersion_scale = (
         args.algo,
@@ -426,9 +434,10 @@ def imitate(args: ImitateArgs) -> Path:
     model = algo_class(algo)(settings["policy"], env, seed=seed, **settings["model_kwargs"])
     validation = ScenarioSets(args.eval_episodes, env_id=env_id)
     t0 = time.perf_counter()
-    teacher = teacher_for(
-        env_id, args.teacher, args.teacher_switch_margin, args.teacher_ignition_margin
-    )
+    if teacher is None:
+        teacher = teacher_for(
+            env_id, args.teacher, args.teacher_switch_margin, args.teacher_ignition_margin
+        )
     obs, act = collect(
         None, episodes, BC_SEED + seed, dispersion_scale, transform, env_id, k, teacher
     )

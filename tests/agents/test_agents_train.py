@@ -284,3 +284,14 @@ def test_a_model_whose_buffer_lost_its_n_step_returns_is_refused(tmp_path: Path)
     model.load_replay_buffer(tmp_path / "one_step.pkl")
     with pytest.raises(RuntimeError, match="would not learn from n-step returns"):
         check_n_step_returns(model)
+
+
+def test_engine_started_reads_the_throttle_and_the_ignition_left():
+    # what a classical DAgger teacher is told where a student flies: lit once it burns or once
+    # its one ignition is spent (a burn-out leaves the throttle at 0)
+    slots = B.observation_slots(7)
+    obs = np.zeros((3, 7), dtype=np.float32)
+    obs[:, slots["ignitions_left"]] = 1.0
+    obs[1, slots["throttle"]] = 0.6
+    obs[2, slots["ignitions_left"]] = 0.0
+    np.testing.assert_array_equal(B.engine_started(obs), [False, True, True])
