@@ -127,6 +127,13 @@ class JaxPPOArgs:
         "lateral speed, tilt, pitch rate) grow linearly from 0 to the env's (0: full from the "
         "start)",
     )
+    final_fuel_penalty: float = arg(
+        -1.0,
+        "training env: the fuel penalty grows linearly from --fuel-penalty to this between "
+        "--fuel-ramp-start and --fuel-ramp-end (shares of the run), then holds (< 0: no ramp)",
+    )
+    fuel_ramp_start: float = arg(0.4, "training env: share of the run where the fuel ramp starts")
+    fuel_ramp_end: float = arg(0.8, "training env: share of the run where the fuel ramp ends")
     eval_every: int = arg(12, "updates between validation evaluations")
     eval_episodes: int = arg(200, "validation scenarios per scale of each evaluation")
     float32_env: bool = arg(False, "train on the twin in float32 (parity is float64)")
@@ -157,6 +164,10 @@ class JaxPPOArgs:
             raise ValueError("--success-margin must be within (0, 1]")
         if not 0.0 <= self.penalty_ramp <= 1.0:
             raise ValueError("--penalty-ramp must be within [0, 1]")
+        if not 0.0 <= self.fuel_ramp_start < self.fuel_ramp_end <= 1.0:
+            raise ValueError("--fuel-ramp-start and --fuel-ramp-end must be 0 <= start < end <= 1")
+        if not math.isfinite(self.final_fuel_penalty):
+            raise ValueError("--final-fuel-penalty must be a finite number (< 0: no ramp)")
         if self.cpu_devices < 0:
             raise ValueError("--cpu-devices must be 0 (one per core) or a positive count")
 
@@ -548,6 +559,23 @@ def ramp_penalties(params, period, ramp_periods: float):
     return dataclasses.replace(params, **{f: getattr(params, f) * share for f in penalties})
 
 
+def ramp_fuel(params, period, n_periods: int, cfg: JaxPPOArgs):
+    """The training params of evaluation period ``period`` with the fuel penalty of the ramp
+    (``cfg.final_fuel_penalty``: from ``params.fuel_penalty`` at ``fuel_ramp_start`` of the
+    ``n_periods`` to the final one at ``fuel_ramp_end``, held after); ``params`` as they are
+    where the final penalty is < 0."""
+    import jax.numpy as jnp
+
+    if cfg.final_fuel_penalty < 0:
+        return params
+    start, end = cfg.fuel_ramp_start * n_periods, cfg.fuel_ramp_end * n_periods
+    share = jnp.clip((period + 1 - start) / max(end - start, 1e-9), 0.0, 1.0)
+    first = params.fuel_penalty
+    return dataclasses.replace(
+        params, fuel_penalty=first + (cfg.final_fuel_penalty - first) * share
+    )
+
+
 def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.ndarray], slots):
     """``train(key, hp) -> outputs`` for one seed, pure: jit it, or vmap it over seeds first."""
     jax = _jax()
@@ -577,7 +605,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
     v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
     def ramped(params, i):
-        return ramp_penalties(params, i, cfg.penalty_ramp * n_periods)
+        params = ramp_penalties(params, i, cfg.penalty_ramp * n_periods)
+        return ramp_fuel(params, i, n_periods, cfg)
 
     def lr_schedule(count):
         update = count // (cfg.n_epochs * n_mb)
@@ -1098,6 +1127,7 @@ __all__ = [
     "init_network",
     "make_env",
     "make_train",
+    "ramp_fuel",
     "ramp_penalties",
     "network",
     "run",

@@ -217,6 +217,17 @@ def test_the_planar_touchdown_penalties_ramp_from_zero():
         J.JaxPPOArgs(penalty_ramp=1.5)
 
 
+def test_the_fuel_penalty_ramps_between_its_shares_of_the_run_then_holds():
+    _, planar = J.make_env("SoftLandingPlanar-v0", {"fuel_penalty": 0.01})
+    cfg = J.JaxPPOArgs(final_fuel_penalty=0.03, fuel_ramp_start=0.4, fuel_ramp_end=0.8)
+    fuel = [float(J.ramp_fuel(planar, i, 10, cfg).fuel_penalty) for i in range(10)]
+    # periods 0-3 before the ramp, 4-7 on it (the end of period i is i + 1 of 10), then held
+    np.testing.assert_allclose(fuel, [0.01] * 4 + [0.015, 0.02, 0.025, 0.03, 0.03, 0.03])
+    assert J.ramp_fuel(planar, 5, 10, J.JaxPPOArgs()) is planar  # no ramp by default
+    with pytest.raises(ValueError, match="fuel-ramp"):
+        J.JaxPPOArgs(fuel_ramp_start=0.8, fuel_ramp_end=0.4)
+
+
 @pytest.mark.slow
 def test_a_planar_run_validates_on_the_familys_success_as_the_harness_scores(tmp_path):
     """A real (tiny) run on SoftLandingPlanar-v0: the program's own validation figures of the
