@@ -285,8 +285,8 @@ _PROBLEMS: dict[int, _BurnProblem] = {}
 def last_solve(nodes: int) -> tuple[str, int]:
     """The status (cvxpy's: ``"optimal"``, ``"infeasible"``, ``"user_limit"`` where Clarabel
     stopped at its ``max_iter`` or ``time_limit``, ...) and the interior-point iterations of the
-    process's last solve of the problem of ``nodes`` nodes. (Read from cvxpy's problem, outside
-    the reference's own code, so that its formulation hash stays as it was.)"""
+    process's last solve of the problem of ``nodes`` nodes, as cvxpy's problem holds them:
+    what convex-guidance's deadline reads."""
     problem = _burn_problem(nodes).problem
     stats = problem.solver_stats
     iterations = getattr(stats, "num_iters", None) if stats is not None else None
