@@ -1,7 +1,7 @@
 """A probe: cascade-guidance where the divert is small, the planar ppo-jax where it is large.
 
     python benchmarks/probe_switch.py [--split validation] [--drifts 0 10 15 20 30 40 inf]
-        [--horizon 12] [--episodes 1000]
+        [--horizon 12] [--episodes 1000] [--plot PNG]
 
 The learned agents buy their divert with fuel at every scale, also at x1 where the lateral errors
 are small; the classical laws save fuel everywhere and miss the large diverts. This probe asks
@@ -110,6 +110,43 @@ def distil(drift: float, seed: int, output_dir: str, eval_episodes: int) -> None
         )
 
 
+def plot(points: list[tuple[float, float, float]], path: str, split: str) -> None:
+    """The switch's sweep (threshold, fuel / reference x1, P(success) x3) on the planar
+    frontier's axes, beside the classical curves and the agents of results/frontier.json (the
+    leaderboard's, on the validation set)."""
+    import json
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frontier = json.loads(Path("results/frontier.json").read_text())[PLANAR_ENV_ID]
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    curves = {**frontier["curves"], **frontier["stored_curves"]}
+    for i, (name, curve) in enumerate(curves.items()):
+        pts = sorted((p["fuel"], p["p_success_x3"]) for p in curve["points"])
+        ax.plot([f for f, _ in pts], [p for _, p in pts], ("o-", "s--", "v:")[i % 3],
+                color="black", ms=4, label=f"{name}, ignition margin swept")  # fmt: skip
+    for name, point in frontier["policies"].items():
+        ax.plot(point["fuel"], point["p_success_x3"], "D", ms=8, label=name)
+    pts = [(f, p, d) for d, f, p in points if math.isfinite(f)]
+    ax.plot([f for f, _, _ in pts], [p for _, p, _ in pts], "^-", color="tab:red", ms=6,
+            label=f"switch: ppo-jax above the predicted drift ({split})")  # fmt: skip
+    for f, p, d in pts:
+        ax.annotate(f"{d:g} m", (f, p), textcoords="offset points", xytext=(5, -10), fontsize=7)
+    ax.set_xlabel(frontier["fuel"]["label"])
+    ax.set_ylabel(frontier["success"]["label"])
+    ax.set_title("SoftLandingPlanar-v0: a drift switch between cascade-guidance and ppo-jax")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="validation", choices=["test", "validation"])
@@ -124,6 +161,7 @@ def main(argv: list[str] | None = None) -> None:
         metavar="DRIFT",
         help="instead: distil the switch at this threshold into SB3's PPO (DAgger) and score it",
     )
+    parser.add_argument("--plot", metavar="PNG", help="also draw the sweep on the frontier's axes")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output-dir", default="runs/switch_distil")
     args = parser.parse_args(argv)
@@ -138,6 +176,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| drift [m] | learned share x1 / x3 | P(success) x1 | fuel / reference x1 | "
           "fuel x1 [kg] | P(success) x3 |")  # fmt: skip
     print("|---|---|---|---|---|---|")
+    points = []
     for drift in args.drifts:
         row = {}
         for scale, ss in sets.items():
@@ -153,6 +192,9 @@ def main(argv: list[str] | None = None) -> None:
             f"{100 * x1['p_success']:.1f} % | {ratio:.4f} | {x1['fuel_mean']:.1f} | "
             f"{100 * x3['p_success']:.1f} % |"
         )
+        points.append((drift, ratio, x3["p_success"]))
+    if args.plot:
+        plot(points, args.plot, args.split)
 
 
 if __name__ == "__main__":

@@ -56,3 +56,13 @@ def test_the_predicted_drift_reads_the_observation_in_metres():
     np.testing.assert_allclose(switch.predicted_drift(obs), [5.0, 12.0], rtol=1e-6)
     with pytest.raises(ValueError, match="drift"):
         _switch(ScenarioSet(PLANAR_ENV_ID, 2, "validation"), -1.0)
+
+
+def test_the_sweep_is_drawn_on_the_frontiers_axes(tmp_path, monkeypatch, capsys):
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])  # results/frontier.json is read
+    out = tmp_path / "switch.png"
+    probe.plot([(0.0, 1.05, 0.88), (20.0, 1.016, 0.79), (math.inf, 1.0156, 0.71)], str(out), "t")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert "wrote" in capsys.readouterr().out
