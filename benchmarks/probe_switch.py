@@ -28,8 +28,7 @@ import numpy as np
 import agents
 from baselines.cascade import CascadeGuidancePolicy
 from softland_env.harness import ScenarioSet
-from softland_env.planar.family import OBSERVATION_SLOTS, PLANAR_ENV_ID
-from softland_env.planar.transition import LATERAL_SPEED_SCALE, POSITION_SCALE
+from softland_env.planar.family import PLANAR_ENV_ID
 
 LEARNED = "ppo-jax-planar"
 
@@ -48,9 +47,8 @@ class DriftSwitch:
         self.picks: list[bool] = []  # per episode started: whether the learned agent flies it
 
     def predicted_drift(self, obs: np.ndarray) -> np.ndarray:
-        x = obs[:, OBSERVATION_SLOTS["x"]] * POSITION_SCALE
-        vx = obs[:, OBSERVATION_SLOTS["lateral_speed"]] * LATERAL_SPEED_SCALE
-        return np.abs(x + vx * self.horizon)
+        m = self.classical.measurements(obs)  # the observation in SI units, as the cascade reads it
+        return np.abs(m.x + m.lateral_speed * self.horizon)
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(obs)
