@@ -131,9 +131,9 @@ def test_a_shipped_entry_is_what_the_formulation_computes(user_cache):
     # the first scenario out of reach and the first in reach
     rows = [int(np.argmin(stored["reachable"])), int(np.argmax(stored["reachable"]))]
     out = fuel_reference(ss.params, ss.scenarios[rows])
-    # to the search's tolerance, not bit for bit: each re-solve warm-starts from the one before
-    # it, so another history of solves can end the search 0.1 kg away (0.004 s of the polish's
-    # bracket at full flow is 1.3 kg)
+    # to the search's tolerance, not bit for bit: the same process gives the same bits (a new
+    # solver each call), but another CPU's floating point can end the search elsewhere in its
+    # bracket (0.004 s of the polish's bracket at full flow is 1.3 kg)
     np.testing.assert_array_equal(out["reachable"], stored["reachable"][rows])
     np.testing.assert_allclose(out["min_miss"], stored["min_miss"][rows], rtol=1e-3, atol=0.05)
     np.testing.assert_allclose(out["fuel_reference"], stored["fuel_reference"][rows], rtol=1e-3)
