@@ -135,6 +135,11 @@ class JaxPPOArgs:
     fuel_ramp_start: float = arg(0.4, "training env: share of the run where the fuel ramp starts")
     fuel_ramp_end: float = arg(0.8, "training env: share of the run where the fuel ramp ends")
     eval_every: int = arg(12, "updates between validation evaluations")
+    snapshots: bool = arg(
+        False,
+        "also save each seed's latest policy at every progress line, as "
+        "seed_<s>/snapshots/<steps>.npz (a selection other than the program's, after the run)",
+    )
     eval_episodes: int = arg(200, "validation scenarios per scale of each evaluation")
     float32_env: bool = arg(False, "train on the twin in float32 (parity is float64)")
     cpu_devices: int = arg(
@@ -1032,6 +1037,21 @@ def save_seeds(
     return records
 
 
+def save_snapshots(
+    cfg: JaxPPOArgs, seeds: Sequence[int], out: Mapping[str, Any], steps: int, out_dir: Path
+) -> list[Path]:
+    """Each seed's latest policy (not the program's pick) as
+    ``<out_dir>/seed_<s>/snapshots/<steps>.npz``: the points a run passes through, e.g. along a
+    fuel ramp, for a selection on the validation set after the run."""
+    paths = []
+    for i, seed in enumerate(seeds):
+        final = seed_outputs(out, i)["final"]
+        path = out_dir / f"seed_{seed}" / "snapshots" / f"{steps:09d}.npz"
+        meta = {"seed": seed, "selected_at_steps": steps, "snapshot": True}
+        paths.append(export(cfg, final["net"], final["rms"], path, meta))
+    return paths
+
+
 def train_seeds(
     cfg: JaxPPOArgs,
     seeds: Iterable[int],
@@ -1052,6 +1072,8 @@ def train_seeds(
         p = np.asarray(out["curve"]["p_success"])[:, -1, 0]
         steps = int(np.asarray(out["curve"]["steps"])[0, -1])
         save_seeds(cfg, seeds, out, validation_scales, out_dir)
+        if cfg.snapshots:
+            save_snapshots(cfg, seeds, out, steps, out_dir)
         log(
             f"[{wall:7.0f} s] {steps:,} steps per seed: P(success) x1 median "
             f"{100 * np.median(p):.1f} %, seeds >= 99 %: {int(np.sum(p >= 0.99))} of {len(seeds)}"
@@ -1061,6 +1083,8 @@ def train_seeds(
     r = run(cfg, seeds, chunk=chunk, on_chunk=progress if chunk else None)
     scales = r["scales"]
     records = save_seeds(cfg, seeds, r["out"], scales, out_dir)
+    if cfg.snapshots:  # the last (also where the run was one call, without progress lines)
+        save_snapshots(cfg, seeds, r["out"], records[0]["timesteps"], out_dir)
     return {
         "records": records,
         "compile_s": r["compile_s"],
@@ -1120,6 +1144,7 @@ __all__ = [
     "ablate",
     "lane_settings",
     "save_seeds",
+    "save_snapshots",
     "JaxPPOArgs",
     "build",
     "export",

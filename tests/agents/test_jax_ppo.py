@@ -93,7 +93,7 @@ def test_a_short_run_trains_saves_and_is_flown_by_softland_evaluate(tmp_path, ca
         "train", "--backend", "jax", "--algo", "ppo", "--seeds", "0-1",
         "--total-steps", "4096", "--n-envs", "16", "--n-steps", "64", "--minibatch-size", "512",
         "--n-epochs", "2", "--hidden", "16", "--eval-every", "2", "--eval-episodes", "16",
-        "--report-episodes", "20", "--no-throughput", "--output-dir", str(out),
+        "--report-episodes", "20", "--no-throughput", "--snapshots", "--output-dir", str(out),
     ]  # fmt: skip
     assert main(argv) == 0
     report = json.loads((out / "seeds_report.json").read_text())
@@ -109,6 +109,12 @@ def test_a_short_run_trains_saves_and_is_flown_by_softland_evaluate(tmp_path, ca
     init = J.init_network(jax.random.split(jax.random.PRNGKey(0), 3)[1], 7, 16, 1, -1.0, -1.0)
     assert not np.allclose(p0.layers[0][0], np.asarray(init["actor"][0]["w"]))  # it trained
     assert not np.allclose(p0.layers[0][0], p1.layers[0][0])  # two seeds, two policies
+    for seed in (0, 1):  # --snapshots: the policy the run ended with, whatever it kept
+        snaps = sorted((out / f"seed_{seed}" / "snapshots").glob("*.npz"))
+        assert [p.name for p in snaps] == ["000004096.npz"]
+        snap = load_npz(snaps[0])
+        assert snap.meta["seed"] == seed and snap.meta["selected_at_steps"] == 4096
+        assert not np.allclose(snap.layers[0][0], np.asarray(init["actor"][0]["w"]))
     capsys.readouterr()
     path = str(out / "seed_0" / "policy.npz")
     assert main(["evaluate", "--env", "SoftLanding-v0", "--policy", path, "--episodes", "20"]) == 0
