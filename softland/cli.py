@@ -507,11 +507,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="an env to rank (repeatable; default: all of them)",
     )
-    from softland import record
+    from softland import frontier, record
     from softland import reference as reference_command
 
     record.add_parser(sub)
     reference_command.add_parser(sub)
+    frontier.add_parser(sub)
 
     sub.add_parser(
         "train",
@@ -565,6 +566,10 @@ def main(argv: list[str] | None = None) -> int:
             from softland import reference as reference_command
 
             return reference_command.run(args)
+        if args.command == "frontier":
+            from softland import frontier
+
+            return frontier.run(args)
     except (UserError, ValueError, OSError) as exc:  # OSError: a path that cannot be written
         print(f"softland {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -251,6 +251,17 @@ class Frontier:
             return self.curves[classical]
         return [(float(m), float(f), float(p)) for m, f, p in self.stored[classical]["curve"]]
 
+    def labelled_curves(self) -> dict[str, list[tuple[float, float, float]]]:
+        """Every curve as the frontier plot labels it: swept here, stored, and the swept laws
+        again on a stored curve's scenarios."""
+        curves = {f"{c}, ignition margin swept": curve for c, curve in self.curves.items()}
+        for policy, entry in self.stored.items():
+            n = entry["episodes"]
+            curves[f"{policy}, ignition margin swept (first {n}, stored)"] = self.curve(policy)
+            for c, same in entry.get("same_scenarios", {}).items():
+                curves[f"{c}, the same first {n}"] = same
+        return curves
+
     @property
     def judged(self) -> list[str]:
         """The classical laws every policy is judged against: swept here, then stored."""
@@ -328,6 +339,25 @@ class Frontier:
         }
 
 
+def frontier_sets(env_id: str, episodes: int) -> tuple[ScenarioSet, ScenarioSet]:
+    """The frontier's scenarios: the first ``episodes`` of the VALIDATION set at x1 and at x3
+    (never the test set)."""
+    x1_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=1.0)
+    x3_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=3.0, bounds=False)
+    return x1_set, x3_set
+
+
+def frontier_point(
+    policy: Any, x1_set: ScenarioSet, x3_set: ScenarioSet, fuel_key: str | None = None
+) -> tuple[float, float, str]:
+    """A policy's point on the frontier's axes, ``(fuel figure at x1, success at x3, the fuel
+    figure's key)``; ``fuel_key`` None: the first of :data:`FRONTIER_FUEL_KEYS` the env has."""
+    x1 = x1_set.evaluate(policy).summary
+    x3 = x3_set.evaluate(policy).summary
+    key = fuel_key or next(k for k in FRONTIER_FUEL_KEYS if k in x1)
+    return float(x1[key]), success(x3), key
+
+
 def guidance_frontier(
     entries: list[Entry],
     env_id: str = ENV_ID,
@@ -350,17 +380,15 @@ def guidance_frontier(
     params = env_params(env_id)
     for name in classical:
         build(name, params)  # an unknown name raises here, before any flight
-    x1_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=1.0)
-    x3_set = ScenarioSet(env_id, episodes, "validation", dispersion_scale=3.0, bounds=False)
+    x1_set, x3_set = frontier_sets(env_id, episodes)
 
     fuel_key: list[str] = []  # fixed by the first flight: every point on the same axis
 
     def fly(policy: Any) -> tuple[float, float]:
-        x1 = x1_set.evaluate(policy).summary
-        x3 = x3_set.evaluate(policy).summary
+        point = frontier_point(policy, x1_set, x3_set, fuel_key[0] if fuel_key else None)
         if not fuel_key:
-            fuel_key.append(next(k for k in FRONTIER_FUEL_KEYS if k in x1))
-        return float(x1[fuel_key[0]]), success(x3)
+            fuel_key.append(point[2])
+        return point[0], point[1]
 
     others = [
         e
@@ -439,11 +467,18 @@ def frontier_section(
     (:func:`default_entries`), or None where the env has no frontier policies."""
     if not frontier_policies(env_id):
         return None
-    from baselines import stored_frontier
-
     params = env_params(env_id)
     entries = default_entries(extra_paths, include_agents, params, env_id)
     frontier = guidance_frontier(entries, env_id, episodes=episodes, progress=progress)
+    return with_stored_curves(frontier, env_id)
+
+
+def with_stored_curves(frontier: Frontier, env_id: str) -> Frontier:
+    """``frontier`` with the env's stored curves of costly laws on the same axes
+    (:mod:`baselines.stored_frontier`; one that its sources' changes made stale is left out and
+    named in ``frontier.stale``), each beside the frontier policies' curves on its scenarios."""
+    from baselines import stored_frontier
+
     stored, frontier.stale = stored_frontier.load(env_id)
     for policy, entry in stored.items():
         if entry.get("fuel_key") == frontier.fuel_key:  # on the same axes only
@@ -777,14 +812,8 @@ def write_outputs(
         )
         if frontiers and env_id in frontiers:
             fr = frontiers[env_id]
-            curves = {f"{c}, ignition margin swept": curve for c, curve in fr.curves.items()}
-            for policy, entry in fr.stored.items():
-                n = entry["episodes"]
-                curves[f"{policy}, ignition margin swept (first {n}, stored)"] = fr.curve(policy)
-                for c, same in entry.get("same_scenarios", {}).items():
-                    curves[f"{c}, the same first {n}"] = same
             paths["frontier" + suffix] = plots.plot_frontier(
-                curves,
+                fr.labelled_curves(),
                 fr.points,
                 out / f"frontier{suffix}.png",
                 f"{env_id}: policies against the classical frontiers (validation set)",

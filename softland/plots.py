@@ -152,6 +152,7 @@ def plot_frontier(
     zoom_floor: float = 0.98,
     xlabel: str = "fuel / same-speed bound, x1 (lower is better)",
     ylabel: str = "P(Vk <= 2 m/s), x3 (higher is better)",
+    paths: Mapping[str, Sequence[tuple[float, float]]] | None = None,
 ) -> Path:
     """Classical policies' trade-off curves, label -> ``[(parameter, fuel ratio, P(Vk <= 2) at
     x3)]``, and other policies as points ``(name, fuel ratio, P)``: a point above and to the left
@@ -159,7 +160,9 @@ def plot_frontier(
     lands (policies far below the curves are listed in the tables, not drawn); right: the same
     zoomed to P >= ``zoom_floor``, where the policies worth comparing are, with the margins
     (where no curve reaches it, to 0.1 below the curve's best instead). ``xlabel``: the fuel
-    figure's name (a ratio, or kg: the zoom's margins scale with it)."""
+    figure's name (a ratio, or kg: the zoom's margins scale with it). ``paths``: label ->
+    points ``(fuel ratio, P)`` in order, drawn joined (e.g. the snapshots of a training run), its
+    last point ringed."""
     plt = _plt()
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11.0, 4.4))
     ys = [c[2] for curve in curves.values() for c in curve]
@@ -196,6 +199,15 @@ def plot_frontier(
                         )
         for i, (name, x, y) in enumerate(shown):
             panel.scatter([x], [y], s=50, color=f"C{i % 10}", marker="D", label=name, zorder=3)
+        for j, (name, path_points) in enumerate((paths or {}).items()):
+            color = f"C{(len(shown) + j) % 10}"
+            xs_p, ys_p = [p[0] for p in path_points], [p[1] for p in path_points]
+            panel.plot(xs_p, ys_p, "-", marker=".", color=color, lw=1, ms=5, label=name, zorder=3)
+            last = [(x, y) for x, y in zip(xs_p, ys_p, strict=True) if np.isfinite(x)][-1:]
+            panel.scatter(
+                [x for x, _ in last], [y for _, y in last], s=60, facecolors="none",
+                edgecolors=color, zorder=4,
+            )  # fmt: skip
         panel.set_xlabel(xlabel)
         panel.grid(alpha=0.3)
     if len(shown) < len(points):
@@ -210,7 +222,12 @@ def plot_frontier(
     near = [(c[1], c[2]) for curve in curves.values() for c in curve if c[2] >= zoom_floor]
     if near:
         x_hi = max(x for x, _ in near) + 0.004 * unit
-        inside = near + [(x, y) for _n, x, y in shown if y >= zoom_floor and x <= x_hi]
+        path_xy = [p for pts in (paths or {}).values() for p in pts]
+        inside = near + [
+            (x, y)
+            for x, y in [(x, y) for _n, x, y in shown] + path_xy
+            if y >= zoom_floor and x <= x_hi
+        ]
         zoom.set_xlim(min(x for x, _ in inside) - 0.001 * unit, x_hi)
         # the zoom's top from what it shows: a policy right of it (more fuel) leaves no band
         top = max([*ys, *(y for _x, y in inside)])
