@@ -134,6 +134,20 @@ class JaxPPOArgs:
     )
     fuel_ramp_start: float = arg(0.4, "training env: share of the run where the fuel ramp starts")
     fuel_ramp_end: float = arg(0.8, "training env: share of the run where the fuel ramp ends")
+    drift_fuel_penalty: float = arg(
+        0.0,
+        "training env, planar only: an extra price per kg of the fuel an episode burns beyond "
+        "--drift-fuel-floor, on the episodes whose first observation predicts a small drift "
+        "|x + vx 12 s| (softland_env.planar.observation.predicted_drift): all of it at 0 m, none "
+        "from --drift-scale on, linear between; grown from 0 over --fuel-ramp-start to "
+        "--fuel-ramp-end of the run (0: none)",
+    )
+    drift_scale: float = arg(25.0, "training env: the drift [m] where the extra price ends")
+    drift_fuel_floor: float = arg(
+        1400.0,
+        "training env: the fuel [kg] an episode burns free of the extra price (below any "
+        "landing's: a stage that never lights saves nothing by it)",
+    )
     eval_every: int = arg(12, "updates between validation evaluations")
     snapshots: bool = arg(
         False,
@@ -173,6 +187,14 @@ class JaxPPOArgs:
             raise ValueError("--fuel-ramp-start and --fuel-ramp-end must be 0 <= start < end <= 1")
         if not math.isfinite(self.final_fuel_penalty):
             raise ValueError("--final-fuel-penalty must be a finite number (< 0: no ramp)")
+        if not (math.isfinite(self.drift_fuel_penalty) and self.drift_fuel_penalty >= 0):
+            raise ValueError("--drift-fuel-penalty must be a finite number >= 0")
+        if not (math.isfinite(self.drift_fuel_floor) and self.drift_fuel_floor >= 0):
+            raise ValueError("--drift-fuel-floor must be a finite number of kg >= 0")
+        if not self.drift_scale > 0:
+            raise ValueError("--drift-scale must be > 0 m")
+        if self.drift_fuel_penalty > 0 and "Planar" not in self.env:
+            raise ValueError("--drift-fuel-penalty needs a planar env (the drift is lateral)")
         if self.cpu_devices < 0:
             raise ValueError("--cpu-devices must be 0 (one per core) or a positive count")
 
@@ -569,16 +591,45 @@ def ramp_fuel(params, period, n_periods: int, cfg: JaxPPOArgs):
     (``cfg.final_fuel_penalty``: from ``params.fuel_penalty`` at ``fuel_ramp_start`` of the
     ``n_periods`` to the final one at ``fuel_ramp_end``, held after); ``params`` as they are
     where the final penalty is < 0."""
-    import jax.numpy as jnp
 
     if cfg.final_fuel_penalty < 0:
         return params
-    start, end = cfg.fuel_ramp_start * n_periods, cfg.fuel_ramp_end * n_periods
-    share = jnp.clip((period + 1 - start) / max(end - start, 1e-9), 0.0, 1.0)
+    share = ramp_share(period, n_periods, cfg)
     first = params.fuel_penalty
     return dataclasses.replace(
         params, fuel_penalty=first + (cfg.final_fuel_penalty - first) * share
     )
+
+
+def ramp_share(period, n_periods: int, cfg: JaxPPOArgs):
+    """The share of the fuel ramp reached in evaluation period ``period`` (0 before
+    ``fuel_ramp_start``, 1 from ``fuel_ramp_end`` on)."""
+    import jax.numpy as jnp
+
+    start, end = cfg.fuel_ramp_start * n_periods, cfg.fuel_ramp_end * n_periods
+    return jnp.clip((period + 1 - start) / max(end - start, 1e-9), 0.0, 1.0)
+
+
+def drift_price(first_obs, share, cfg: JaxPPOArgs):
+    """The extra price per kg of fuel of ``--drift-fuel-penalty`` for episodes that began with
+    ``first_obs`` (rows), at ramp share ``share``."""
+    import jax.numpy as jnp
+
+    from softland_env.planar.observation import predicted_drift
+
+    small = jnp.clip(1.0 - predicted_drift(first_obs) / cfg.drift_scale, 0.0, 1.0)
+    return (cfg.drift_fuel_penalty * share * small).astype(jnp.float32)
+
+
+def drift_fuel_charge(fuel, fuel_before, first_obs, share, cfg: JaxPPOArgs):
+    """One step's charge of ``--drift-fuel-penalty`` per env: :func:`drift_price` times the fuel
+    burned in the step beyond ``drift_fuel_floor`` (``fuel_before`` -> ``fuel``, the episode's
+    so far [kg]); over an episode, the price times its fuel beyond the floor."""
+    import jax.numpy as jnp
+
+    floor = cfg.drift_fuel_floor
+    burned = jnp.maximum(fuel - floor, 0.0) - jnp.maximum(fuel_before - floor, 0.0)
+    return drift_price(first_obs, share, cfg) * burned
 
 
 def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.ndarray], slots):
@@ -659,6 +710,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             "key": key,
             "episodes": jnp.asarray(0),
             "landed_soft": jnp.asarray(0),
+            "first_obs": obs,  # each env's episode's first observation
+            "fuel_so_far": jnp.zeros(cfg.n_envs, jnp.float32),
         }
         best = {
             "score": jnp.asarray(-jnp.inf),
@@ -673,7 +726,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
         ``eval_every`` updates, then a validation, each; returns the carry and the curve."""
         lane = lane_params(env_params, hp)
 
-        def env_step(r, _, params):
+        def env_step(r, _, params, share):
             key, k_a, k_s = jax.random.split(r["key"], 3)
             raw = r["stack"] if k_stack > 1 else r["obs"]
             x = _normalise(r["rms"], raw, hp["normalize_obs"])
@@ -687,6 +740,13 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             obs = obs.astype(jnp.float32)
             soft = info["is_success"]  # the family's success (Vk <= 2 m/s on the vertical envs)
             reward = training_reward(reward, soft, cfg.success_bonus)
+            fuel = info["fuel_used"].astype(jnp.float32)  # the episode's so far (its last at done)
+            if cfg.drift_fuel_penalty > 0:
+                reward = reward - drift_fuel_charge(
+                    fuel, r["fuel_so_far"], r["first_obs"], share, cfg
+                )
+            first_obs = jnp.where(done[:, None], obs, r["first_obs"])
+            fuel_so_far = jnp.where(done, 0.0, fuel)
             stack = _push_frame(r["stack"], obs, done)
             rms = _rms_update(r["rms"], stack if k_stack > 1 else obs)
             ret, ret_rms, train_r = r["ret"], r["ret_rms"], reward
@@ -708,12 +768,14 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                 "ret_rms": ret_rms,
                 "episodes": r["episodes"] + done.sum(),
                 "landed_soft": r["landed_soft"] + soft.sum(),
+                "first_obs": first_obs,
+                "fuel_so_far": fuel_so_far,
             }
             tr = {"x": x, "a": a, "logp": logp, "value": value, "reward": train_r, "done": done}
             return r, tr
 
-        def update(r, params):
-            r, traj = jax.lax.scan(lambda c, x: env_step(c, x, params), r, None, cfg.n_steps)
+        def update(r, params, share):
+            r, traj = jax.lax.scan(lambda c, x: env_step(c, x, params, share), r, None, cfg.n_steps)
             x_last = _normalise(
                 r["rms"], r["stack"] if k_stack > 1 else r["obs"], hp["normalize_obs"]
             )
@@ -763,7 +825,8 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
         def period(carry, i):
             r, best = carry
             params = ramped(lane, i)
-            r, aux = jax.lax.scan(lambda c, _: update(c, params), r, None, cfg.eval_every)
+            share = ramp_share(i, n_periods, cfg)
+            r, aux = jax.lax.scan(lambda c, _: update(c, params, share), r, None, cfg.eval_every)
             key, k_ev = jax.random.split(r["key"])
             r = {**r, "key": key}
             p_success, p_soft, fuel, speed = evaluate(r["net"], r["rms"], k_ev, hp)
@@ -1152,7 +1215,10 @@ __all__ = [
     "init_network",
     "make_env",
     "make_train",
+    "drift_fuel_charge",
+    "drift_price",
     "ramp_fuel",
+    "ramp_share",
     "ramp_penalties",
     "network",
     "run",

@@ -29,6 +29,7 @@ import agents
 from baselines.cascade import CascadeGuidancePolicy
 from softland_env.harness import ScenarioSet
 from softland_env.planar.family import PLANAR_ENV_ID
+from softland_env.planar.observation import DRIFT_HORIZON, predicted_drift
 
 LEARNED = "ppo-jax-planar"
 
@@ -37,7 +38,7 @@ class DriftSwitch:
     """``learned`` on the episodes whose first observation predicts a drift above ``drift`` [m]
     over ``horizon`` [s], ``classical`` on the others (SB3's ``predict``, batched)."""
 
-    def __init__(self, classical, learned, drift: float, horizon: float = 12.0) -> None:
+    def __init__(self, classical, learned, drift: float, horizon: float = DRIFT_HORIZON) -> None:
         if not drift >= 0.0:
             raise ValueError(f"drift must be >= 0 m, got {drift!r}")
         if not (horizon >= 0.0 and math.isfinite(horizon)):
@@ -47,8 +48,7 @@ class DriftSwitch:
         self.picks: list[bool] = []  # per episode started: whether the learned agent flies it
 
     def predicted_drift(self, obs: np.ndarray) -> np.ndarray:
-        m = self.classical.measurements(obs)  # the observation in SI units, as the cascade reads it
-        return np.abs(m.x + m.lateral_speed * self.horizon)
+        return predicted_drift(obs, self.horizon)
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(obs)
@@ -70,7 +70,7 @@ class SwitchTeacher(DriftSwitch):
     ignition_margin = None
     switch_margin = None
 
-    def __init__(self, params, drift: float, horizon: float = 12.0) -> None:
+    def __init__(self, params, drift: float, horizon: float = DRIFT_HORIZON) -> None:
         super().__init__(CascadeGuidancePolicy(params), agents.load(LEARNED), drift, horizon)
         self.name = f"switch-{drift:g}m"
 
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--drifts", type=float, nargs="+", default=[0, 10, 15, 20, 30, 40, math.inf]
     )
-    parser.add_argument("--horizon", type=float, default=12.0, help="s (default 12)")
+    parser.add_argument("--horizon", type=float, default=DRIFT_HORIZON, help="s (default 12)")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument(
         "--distil",

@@ -314,3 +314,38 @@ def test_the_success_margin_tightens_the_training_criteria_alone():
     for bad in (0.0, 1.2):
         with pytest.raises(ValueError, match="success-margin"):
             J.JaxPPOArgs(success_margin=bad)
+
+
+def test_the_drift_price_is_full_at_no_drift_and_gone_from_the_drift_scale_on():
+    from softland_env.planar.observation import predicted_drift
+    from softland_env.planar.transition import LATERAL_SPEED_SCALE, N_OBS, POSITION_SCALE
+
+    cfg = J.JaxPPOArgs(env="SoftLandingPlanar-v0", drift_fuel_penalty=0.1, drift_scale=25.0)
+    obs = np.zeros((5, N_OBS), np.float32)
+    # x [m] and vx [m/s]: drifts |x + 12 vx| of 0, 12.5, 25, 50 and 12.5 (the other way)
+    for row, (x, vx) in enumerate(
+        [(12.0, -1.0), (0.5, 1.0), (1.0, 2.0), (-2.0, -4.0), (-0.5, -1.0)]
+    ):
+        obs[row, 0], obs[row, 2] = x / POSITION_SCALE, vx / LATERAL_SPEED_SCALE
+    np.testing.assert_allclose(predicted_drift(obs), [0.0, 12.5, 25.0, 50.0, 12.5], atol=1e-5)
+    price = np.asarray(J.drift_price(jnp.asarray(obs), 0.5, cfg))
+    np.testing.assert_allclose(price, [0.05, 0.025, 0.0, 0.0, 0.025], atol=1e-7)
+
+
+def test_the_drift_charge_over_an_episode_is_the_price_times_the_fuel_beyond_the_floor():
+    cfg = J.JaxPPOArgs(env="SoftLandingPlanar-v0", drift_fuel_penalty=0.1, drift_fuel_floor=1400.0)
+    first = jnp.zeros((2, 13), jnp.float32)  # no drift: the full price
+    fuel = np.array([[0.0, 0.0], [900.0, 300.0], [1450.0, 600.0], [1530.0, 900.0]], np.float32)
+    total = sum(
+        np.asarray(J.drift_fuel_charge(jnp.asarray(b), jnp.asarray(a), first, 1.0, cfg))
+        for a, b in zip(fuel[:-1], fuel[1:], strict=True)
+    )
+    np.testing.assert_allclose(total, [0.1 * 130.0, 0.0], rtol=1e-5)  # 1530 kg; 900 kg (free)
+
+
+def test_the_drift_price_needs_a_planar_env_and_sane_settings():
+    with pytest.raises(ValueError, match="planar"):
+        J.JaxPPOArgs(env="SoftLanding-v0", drift_fuel_penalty=0.1)
+    for bad in ({"drift_fuel_penalty": -0.1}, {"drift_scale": 0.0}, {"drift_fuel_floor": -1.0}):
+        with pytest.raises(ValueError, match="drift"):
+            J.JaxPPOArgs(env="SoftLandingPlanar-v0", **bad)
