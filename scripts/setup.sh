@@ -21,6 +21,3 @@ if .venv/bin/pip install -q uv 2>/dev/null \
 else
   .venv/bin/pip install -q -e ".[dev]"
 fi
-# Compile and cache every env's numba kernels now, in one process (seconds once cached): else the
-# first runs pay it in each process that starts before the cache is written.
-.venv/bin/python -m softland_env.precompile

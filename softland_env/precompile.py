@@ -5,10 +5,11 @@
 The kernels compile on their first use and are cached on disk (:mod:`softland_env._jit`), so a
 fresh machine or checkout pays the compile in its first runs: about 50 s in all on a 2-core
 machine, paid again in every process that starts before the cache is written (the test suite's
-workers, Ray's and the leaderboard's spawned workers). Run here, it is paid once; ``.ci/run``
-and ``scripts/setup.sh`` do. Per env: ``gym.make``, a reset and a step; the native vector env;
-and a few scenarios of the harness (a stage that never lights: it falls through every kernel of
-a batch flight, and its fuel bound).
+workers, Ray's and the leaderboard's spawned workers). Run here, it is paid once, e.g. before a
+timed benchmark. CI does not run it: on its 2 cores the test workers compile in parallel, and
+this serial compile first cost more (42 s) than it saved the tests (15-18 s). Per env:
+``gym.make``, a reset and a step; the native vector env; and a few scenarios of the harness (a
+stage that never lights: it falls through every kernel of a batch flight, and its fuel bound).
 """
 
 from __future__ import annotations
