@@ -271,7 +271,7 @@ def train_and_report(
 
 
 #: Training arguments that may differ between the parts of one merged report.
-MERGE_FREE_ARGS = ("output_dir", "cpu_devices")
+MERGE_FREE_ARGS = ("output_dir", "cpu_devices", "snapshots")  # none changes a policy
 
 
 def check_same_settings(parts: Sequence[str | Path], reports: Sequence[Mapping[str, Any]]) -> None:
