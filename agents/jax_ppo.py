@@ -710,9 +710,10 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             "key": key,
             "episodes": jnp.asarray(0),
             "landed_soft": jnp.asarray(0),
-            "first_obs": obs,  # each env's episode's first observation
-            "fuel_so_far": jnp.zeros(cfg.n_envs, jnp.float32),
         }
+        if cfg.drift_fuel_penalty > 0:  # what the drift price reads: carried only where it is on
+            runner["first_obs"] = obs  # each env's episode's first observation
+            runner["fuel_so_far"] = jnp.zeros(cfg.n_envs, jnp.float32)
         best = {
             "score": jnp.asarray(-jnp.inf),
             "net": runner["net"],
@@ -740,13 +741,16 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
             obs = obs.astype(jnp.float32)
             soft = info["is_success"]  # the family's success (Vk <= 2 m/s on the vertical envs)
             reward = training_reward(reward, soft, cfg.success_bonus)
-            fuel = info["fuel_used"].astype(jnp.float32)  # the episode's so far (its last at done)
+            drift = {}
             if cfg.drift_fuel_penalty > 0:
+                fuel = info["fuel_used"].astype(jnp.float32)  # the episode's so far (last at done)
                 reward = reward - drift_fuel_charge(
                     fuel, r["fuel_so_far"], r["first_obs"], share, cfg
                 )
-            first_obs = jnp.where(done[:, None], obs, r["first_obs"])
-            fuel_so_far = jnp.where(done, 0.0, fuel)
+                drift = {
+                    "first_obs": jnp.where(done[:, None], obs, r["first_obs"]),
+                    "fuel_so_far": jnp.where(done, 0.0, fuel),
+                }
             stack = _push_frame(r["stack"], obs, done)
             rms = _rms_update(r["rms"], stack if k_stack > 1 else obs)
             ret, ret_rms, train_r = r["ret"], r["ret_rms"], reward
@@ -768,8 +772,7 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                 "ret_rms": ret_rms,
                 "episodes": r["episodes"] + done.sum(),
                 "landed_soft": r["landed_soft"] + soft.sum(),
-                "first_obs": first_obs,
-                "fuel_so_far": fuel_so_far,
+                **drift,
             }
             tr = {"x": x, "a": a, "logp": logp, "value": value, "reward": train_r, "done": done}
             return r, tr

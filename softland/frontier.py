@@ -198,9 +198,9 @@ def run(args: argparse.Namespace) -> int:
     from softland import plots
     from softland_env import family_of_id
 
+    family_of_id(args.env)  # an unknown env id raises here
     if not _has_frontier(args.env):
         raise ValueError(f"{args.env} has no classical frontier policies to judge against")
-    family_of_id(args.env)  # an unknown env id raises here
     result = judge(
         args.policies,
         args.env,

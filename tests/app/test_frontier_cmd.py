@@ -86,3 +86,6 @@ def test_a_folder_without_snapshots_is_a_clear_error(tmp_path, capsys):
     assert "--snapshots" in capsys.readouterr().err
     assert main(["frontier", "no-such-policy", "--env", PLANAR_ENV_ID, "--no-progress"]) == 2
     assert main(["frontier", "cascade-guidance", "--episodes", "0", "--no-progress"]) == 2
+    capsys.readouterr()
+    assert main(["frontier", "cascade-guidance", "--env", "NoSuchEnv-v0", "--no-progress"]) == 2
+    assert "unknown env id" in capsys.readouterr().err
