@@ -247,6 +247,20 @@ def use_cpu_devices(n: int = 0) -> int:
     return n
 
 
+#: Environment variable: "1" compiles the training program at XLA's lowest backend optimization
+#: level. It builds about twice as fast and runs slower; for short runs (the test suite sets it).
+QUICK_COMPILE_ENV = "SOFTLAND_JAX_QUICK_COMPILE"
+
+
+def compiler_options() -> dict[str, Any] | None:
+    """XLA's options for the training program's compile (see :data:`QUICK_COMPILE_ENV`)."""
+    import os
+
+    if os.environ.get(QUICK_COMPILE_ENV, "") == "1":
+        return {"xla_backend_optimization_level": 0}
+    return None
+
+
 def _lane_sharding(n_lanes: int):
     """The seed (lane) axis split evenly over the default backend's devices, or None where one
     device (or a count that does not divide the lanes) leaves nothing to split."""
@@ -969,7 +983,7 @@ def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     if chunk <= 0 or chunk >= n_periods:
         program = jax.jit(jax.vmap(train), **split)
         t0 = time.perf_counter()
-        compiled = program.lower(keys, hp).compile()
+        compiled = program.lower(keys, hp).compile(compiler_options())
         t1 = time.perf_counter()
         out = jax.block_until_ready(compiled(keys, hp))
         t2 = time.perf_counter()
@@ -982,13 +996,13 @@ def _run(cfg, seeds, hp, chunk, on_chunk) -> dict[str, Any]:
     while n_periods % chunk:
         chunk -= 1
     t0 = time.perf_counter()
-    init = jax.jit(jax.vmap(train.init), **split).lower(keys, hp).compile()
+    init = jax.jit(jax.vmap(train.init), **split).lower(keys, hp).compile(compiler_options())
     first = jnp.arange(chunk)
     if split:  # the carry goes back in as it came out
         split["in_shardings"] = (sharding, sharding, whole)
         first = jax.device_put(first, whole)
     advance = jax.jit(jax.vmap(train.advance, in_axes=(0, 0, None)), **split)
-    advance = advance.lower(init(keys, hp), hp, first).compile()
+    advance = advance.lower(init(keys, hp), hp, first).compile(compiler_options())
     t1 = time.perf_counter()
     carry = init(keys, hp)
     curves = []

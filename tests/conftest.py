@@ -11,6 +11,10 @@ import os
 # render_mode="human" runs under pygame's dummy video driver: no screen on CI
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the JAX trainer's programs at XLA's lowest backend optimization: the suite trains a few
+# thousand steps per program, so building it is most of a test's time (measured: 141 s -> 98 s
+# for the three training tests); the parity tests compile their own programs, at the default
+os.environ.setdefault("SOFTLAND_JAX_QUICK_COMPILE", "1")
 
 #: Costly fixtures -> the xdist group of the tests that use them: each group runs in one worker,
 #: so the fixture is made once (a module fixture is made again in each worker that needs it).
