@@ -1147,6 +1147,7 @@ def train_seeds(
     seeds = [int(s) for s in seeds]
     out_dir = Path(output_dir or cfg.output_dir)
     validation_scales = (1.0, 3.0)
+    snapshot_steps: list[int] = []  # the steps of the snapshots saved so far
 
     def progress(done: int, out: Mapping[str, Any], wall: float) -> bool:
         p = np.asarray(out["curve"]["p_success"])[:, -1, 0]
@@ -1154,6 +1155,7 @@ def train_seeds(
         save_seeds(cfg, seeds, out, validation_scales, out_dir)
         if cfg.snapshots:
             save_snapshots(cfg, seeds, out, steps, out_dir)
+            snapshot_steps.append(steps)
         log(
             f"[{wall:7.0f} s] {steps:,} steps per seed: P(success) x1 median "
             f"{100 * np.median(p):.1f} %, seeds >= 99 %: {int(np.sum(p >= 0.99))} of {len(seeds)}"
@@ -1163,8 +1165,9 @@ def train_seeds(
     r = run(cfg, seeds, chunk=chunk, on_chunk=progress if chunk else None)
     scales = r["scales"]
     records = save_seeds(cfg, seeds, r["out"], scales, out_dir)
-    if cfg.snapshots:  # the last (also where the run was one call, without progress lines)
-        save_snapshots(cfg, seeds, r["out"], records[0]["timesteps"], out_dir)
+    last = records[0]["timesteps"]
+    if cfg.snapshots and last not in snapshot_steps:  # a run of one call has no progress line
+        save_snapshots(cfg, seeds, r["out"], last, out_dir)
     return {
         "records": records,
         "compile_s": r["compile_s"],
