@@ -90,6 +90,12 @@ def parity_run(env_id: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray
     return jax_parity.parity_run(env_id, jv, action_programs(EPISODES, STEPS), EPISODES, BURNOUT)
 
 
+#: The tests that read :func:`parity_run`'s cached flight run in one xdist worker, so that each
+#: env's pair of flights is made once.
+SHARES_THE_FLIGHT = pytest.mark.xdist_group("vertical_parity_run")
+
+
+@SHARES_THE_FLIGHT
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_first_steps_match_row_by_row(env_id):
     """The start of each episode and its first 50 cycles: the whole state row (the sensors'
@@ -105,6 +111,7 @@ def test_first_steps_match_row_by_row(env_id):
     assert np.abs(expected["rewards"]).max() > 1e-3
 
 
+@SHARES_THE_FLIGHT
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_episode_ends_match(env_id):
     """Landing speed, fuel and touchdown time (and every other slot of the final row) to 1e-9,

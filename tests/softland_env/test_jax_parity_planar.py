@@ -92,6 +92,12 @@ def parity_run() -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     return jax_parity.parity_run(ENV_ID, jp, action_programs(EPISODES, STEPS), EPISODES, BURNOUT)
 
 
+#: The tests that read :func:`parity_run`'s cached flight run in one xdist worker, so that the
+#: pair of flights is made once.
+SHARES_THE_FLIGHT = pytest.mark.xdist_group("planar_parity_run")
+
+
+@SHARES_THE_FLIGHT
 def test_first_steps_match_row_by_row():
     """The start of each episode and its first 50 cycles: the whole state row (gust state and
     keys included), the observation and the reward, to 1e-9."""
@@ -108,6 +114,7 @@ def test_first_steps_match_row_by_row():
     assert np.abs(expected["rows"][:, :, tr.S_GIMBAL]).max() > 0.01
 
 
+@SHARES_THE_FLIGHT
 def test_episode_ends_match():
     """Landing speed, lateral speed, miss, tilt, fuel and touchdown time (and every other slot of
     the final row) to 1e-9, ended in the same cycle; and the programs flew what they are for."""
