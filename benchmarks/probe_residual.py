@@ -206,6 +206,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.evaluate:
         from stable_baselines3 import PPO
 
+        if not os.path.isfile(args.evaluate):
+            parser.error(f"--evaluate: no file {args.evaluate!r}")
         s = score(PPO.load(args.evaluate, device="cpu"), args.channels, args.eval_episodes)
         print(
             f"{args.evaluate}: {args.eval_episodes} validation scenarios per scale | x1 "
