@@ -20,7 +20,9 @@ The correction acts on one of three sets of channels (``--channels``), each in [
   tracks it), +-0.2 on the lit engine's throttle command (never shutting it down; the ignition
   stays the cascade's);
 - ``schedule``: ``commands``, and the attitude loop's turn-rate bound and the tilt bound scaled
-  by ``2^r`` (4.4-17.6 deg/s, 3.2-12.8 deg).
+  by ``2^r`` (4.4-17.6 deg/s, 3.2-12.8 deg);
+- ``attitude``: not a residual: the agent's action *is* the gimbal and thruster command, over
+  the cascade's engine (its ignition and two-phase burn); a run starts with neither moving.
 
 The actor sees the env's last 4 observations (as the planar agents do). Training: PPO on 16
 native envs at x3 with the criteria tightened to 0.8 of their limits and a bonus of 10 for a
@@ -50,7 +52,7 @@ from softland_env import env_params
 from softland_env.harness import ScenarioSet
 from softland_env.planar.family import PLANAR_ENV_ID
 
-CHANNELS = ("commands", "schedule", "actuators")
+CHANNELS = ("commands", "schedule", "actuators", "attitude")
 #: The residual's reach: tilt asked [rad], throttle command, factor exponent of the bounds.
 TILT_REACH = math.radians(10.0)
 THROTTLE_REACH = 0.2
@@ -70,11 +72,11 @@ class ResidualCascade(CascadeGuidancePolicy):
 
     @property
     def width(self) -> int:
-        return {"commands": 2, "schedule": 4, "actuators": 2}[self.channels]
+        return {"commands": 2, "schedule": 4, "actuators": 2, "attitude": 2}[self.channels]
 
     def lateral_command(self, *args, **kwargs):
         tilt = super().lateral_command(*args, **kwargs)
-        if self.residual is None or self.channels == "actuators":
+        if self.residual is None or self.channels in ("actuators", "attitude"):
             return tilt
         return tilt + TILT_REACH * self.residual[:, 0]
 
@@ -92,6 +94,8 @@ class ResidualCascade(CascadeGuidancePolicy):
             self.max_turn_rate, self.max_tilt = shipped
         if self.channels == "actuators":
             actions[:, 1:] = np.clip(actions[:, 1:] + r[:, :2], -1.0, 1.0)
+        elif self.channels == "attitude":
+            actions[:, 1:] = r[:, :2]
         else:
             lit = actions[:, 0] > 0
             throttle = np.clip(actions[:, 0] + THROTTLE_REACH * r[:, 1], 1e-6, 1.0)

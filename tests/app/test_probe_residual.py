@@ -34,7 +34,7 @@ def cascade(scenarios):
     return scenarios.evaluate(CascadeGuidancePolicy(scenarios.params), first=4).records
 
 
-@pytest.mark.parametrize("channels", probe.CHANNELS)
+@pytest.mark.parametrize("channels", [c for c in probe.CHANNELS if c != "attitude"])
 def test_a_zero_residual_flies_the_cascade_to_the_bit(scenarios, cascade, channels):
     base = probe.ResidualCascade(scenarios.params, channels)
     policy = probe.ResidualPolicy(ConstantResidual(np.zeros(base.width)), base)
@@ -58,6 +58,16 @@ def test_a_residual_tilt_moves_the_landing_and_the_throttle_the_fuel(scenarios, 
     # engine to the ground, a longer burn on more fuel
     assert np.all(harder["burn_time"] > cascade["burn_time"] + 0.2)
     assert np.all(harder["fuel_used"] > cascade["fuel_used"])
+
+
+def test_the_attitude_channels_are_the_agents_over_the_cascades_engine(scenarios, cascade):
+    base = probe.ResidualCascade(scenarios.params, "attitude")
+    obs = np.zeros((3, 13), np.float32)
+    obs[:, 1], obs[:, 3] = 0.5, 1.6  # 500 m up at 160 m/s
+    actions, _ = base.fly(obs, None, np.ones(3, bool), [[0.5, -0.25]] * 3)
+    engine, _ = CascadeGuidancePolicy(scenarios.params).predict(obs, None, np.ones(3, bool))
+    np.testing.assert_array_equal(actions[:, 0], engine[:, 0])
+    np.testing.assert_array_equal(actions[:, 1:], np.tile([0.5, -0.25], (3, 1)))
 
 
 def test_the_training_env_adds_the_bonus_at_each_success_and_checks_its_channels():
