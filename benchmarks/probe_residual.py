@@ -154,6 +154,22 @@ class ResidualPolicy:
         return actions, (base_state, stack)
 
 
+def policy(params):
+    """A saved model as a policy of the harness, for ``softland frontier`` (which judges it
+    against the classical curves as the leaderboard does)::
+
+        PYTHONPATH=benchmarks RESIDUAL_MODEL=runs/.../seed_0.zip RESIDUAL_CHANNELS=attitude \
+            softland frontier probe_residual:policy --env SoftLandingPlanar-v0
+    """
+    from stable_baselines3 import PPO
+
+    path, channels = os.environ.get("RESIDUAL_MODEL"), os.environ.get("RESIDUAL_CHANNELS")
+    if not path or not os.path.isfile(path):
+        raise ValueError(f"RESIDUAL_MODEL must name a saved model (.zip), got {path!r}")
+    model = PPO.load(path, device="cpu")
+    return ResidualPolicy(model, ResidualCascade(params, channels or "attitude"))
+
+
 def score(model, channels: str, episodes: int) -> dict[float, tuple[float, float]]:
     """P(success) and fuel / reference on the first ``episodes`` validation scenarios."""
     out = {}

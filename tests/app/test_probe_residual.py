@@ -97,3 +97,23 @@ def test_the_training_env_adds_the_bonus_at_each_success_and_checks_its_channels
     assert bonus, "no episode ended"
     with pytest.raises(ValueError, match="channels"):
         probe.ResidualCascade(params, "gimbal")
+
+
+def test_a_saved_model_is_a_policy_for_softland_frontier(tmp_path, monkeypatch, scenarios):
+    import argparse
+
+    args = argparse.Namespace(channels="attitude", seed=0, learning_rate=3e-4, log_std=-1.0)
+    model = probe.make_model(args)
+    model.save(tmp_path / "untrained")
+    monkeypatch.setenv("RESIDUAL_MODEL", str(tmp_path / "untrained.zip"))
+    monkeypatch.setenv("RESIDUAL_CHANNELS", "attitude")
+    flown = scenarios.evaluate(probe.policy(scenarios.params), first=2).records
+    # an untrained actor's mean is 0: no gimbal, no thrusters, over the cascade's engine
+    base = probe.ResidualCascade(scenarios.params, "attitude")
+    zero = probe.ResidualPolicy(ConstantResidual(np.zeros(2)), base)
+    np.testing.assert_array_equal(
+        flown["fuel_used"], scenarios.evaluate(zero, first=2).records["fuel_used"]
+    )
+    monkeypatch.setenv("RESIDUAL_MODEL", str(tmp_path / "missing.zip"))
+    with pytest.raises(ValueError, match="RESIDUAL_MODEL"):
+        probe.policy(scenarios.params)
