@@ -170,11 +170,13 @@ def policy(params):
     return ResidualPolicy(model, ResidualCascade(params, channels or "attitude"))
 
 
-def score(model, channels: str, episodes: int) -> dict[float, tuple[float, float]]:
-    """P(success) and fuel / reference on the first ``episodes`` validation scenarios."""
+def score(
+    model, channels: str, episodes: int, split: str = "validation", scales=(1.0, 3.0)
+) -> dict[float, tuple[float, float]]:
+    """P(success) and fuel / reference on the first ``episodes`` scenarios of ``split``."""
     out = {}
-    for scale in (1.0, 3.0):
-        ss = ScenarioSet(PLANAR_ENV_ID, 1000, "validation", dispersion_scale=scale)
+    for scale in scales:
+        ss = ScenarioSet(PLANAR_ENV_ID, 1000, split, dispersion_scale=scale)
         policy = ResidualPolicy(model, ResidualCascade(ss.params, channels))
         s = ss.evaluate(policy, first=episodes).summary
         out[scale] = (s["p_success"], s.get("fuel_reference_ratio", math.nan))
@@ -222,17 +224,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-episodes", type=int, default=200)
     parser.add_argument("--output-dir", default="runs/residual")
     parser.add_argument("--evaluate", metavar="ZIP", help="instead: score a saved residual")
+    parser.add_argument(
+        "--split",
+        default="validation",
+        choices=["validation", "test"],
+        help="the scenarios --evaluate flies (training always scores on validation)",
+    )
     args = parser.parse_args(argv)
     if args.evaluate:
         from stable_baselines3 import PPO
 
         if not os.path.isfile(args.evaluate):
             parser.error(f"--evaluate: no file {args.evaluate!r}")
-        s = score(PPO.load(args.evaluate, device="cpu"), args.channels, args.eval_episodes)
+        model = PPO.load(args.evaluate, device="cpu")
+        s = score(model, args.channels, args.eval_episodes, args.split, (1.0, 2.0, 3.0))
         print(
-            f"{args.evaluate}: {args.eval_episodes} validation scenarios per scale | x1 "
-            f"P(success) {100 * s[1.0][0]:.1f} %, fuel / reference {s[1.0][1]:.4f} | x3 "
-            f"P(success) {100 * s[3.0][0]:.1f} %"
+            f"{args.evaluate}: {args.eval_episodes} {args.split} scenarios per scale | "
+            + " | ".join(
+                f"x{k:g} P(success) {100 * p:.1f} %, fuel / reference {r:.4f}"
+                for k, (p, r) in s.items()
+            )
         )
         return
     if args.total_steps < args.chunks or args.chunks < 1:
