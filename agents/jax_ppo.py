@@ -605,7 +605,6 @@ def ramp_fuel(params, period, n_periods: int, cfg: JaxPPOArgs):
     (``cfg.final_fuel_penalty``: from ``params.fuel_penalty`` at ``fuel_ramp_start`` of the
     ``n_periods`` to the final one at ``fuel_ramp_end``, held after); ``params`` as they are
     where the final penalty is < 0."""
-
     if cfg.final_fuel_penalty < 0:
         return params
     share = ramp_share(period, n_periods, cfg)
