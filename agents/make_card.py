@@ -402,7 +402,7 @@ def front_matter(card: Mapping[str, Any]) -> str:
                 "verified": False,
             }
         )
-    library = "jax" if is_numpy_policy(card) else "stable-baselines3"
+    library = card.get("library") or ("jax" if is_numpy_policy(card) else "stable-baselines3")
     meta = {
         "library_name": library,
         "tags": [env, *HF_TAGS, library],

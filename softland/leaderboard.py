@@ -43,7 +43,7 @@ def header(env_id: str, key: str) -> str:
 @dataclass
 class Entry:
     name: str
-    kind: str  # "baseline", "agent", "reference", "model"
+    kind: str  # "baseline", "agent", "hybrid", "reference", "model"
     policy: Any
     scenario_transform: Any = None
     note: str = ""
@@ -82,7 +82,7 @@ def default_entries(
         try:
             policy = spec.build(params)
         except ImportError:
-            if spec.kind == "agent":
+            if spec.kind in ("agent", "hybrid"):
                 continue
             raise
         note = spec.note
@@ -393,7 +393,8 @@ def guidance_frontier(
     others = [
         e
         for e in entries
-        if e.kind in ("agent", "model") or (e.kind == "baseline" and e.name not in classical)
+        if e.kind in ("agent", "hybrid", "model")
+        or (e.kind == "baseline" and e.name not in classical)
     ]
     # a policy flown on fewer scenarios than the curves would not compare with them
     left_out = [e.name for e in others if e.first(episodes) is not None]

@@ -4,7 +4,8 @@ SB3 models by path.
 The leaderboard ranks :func:`entries` and ``softland evaluate --policy NAME`` builds
 :func:`make_policy`; both read the specs below, and the CLI's help is :func:`policy_names`. The
 baselines are :data:`baselines.BASELINES` (a baseline is added there, once); the shipped agents are
-whatever :func:`agents.available` finds in ``agents/pretrained``, each in the env its card names.
+whatever :func:`agents.available` finds in ``agents/pretrained``, each in the env its card names;
+the hybrids are :func:`agents.handover.available`'s (``agents/hybrids``).
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ class PolicySpec:
     """A named policy of the leaderboard.
 
     ``kind``: "baseline", "reference" (listed, not ranked: an easier problem), "agent" (shipped,
-    pretrained) or "model" (a saved SB3 zip given by path). ``build(params)`` makes the policy for
+    pretrained), "hybrid" (a classical law and a shipped agent joined by a learned gate) or
+    "model" (a saved SB3 zip given by path). ``build(params)`` makes the policy for
     the settings in use. ``scenario_transform``: what the entry changes in the scenarios before
     flying them (the reference case removes the mass deviation), or None.
     """
@@ -121,6 +123,40 @@ def _agent_spec(stem: str, env_id: str) -> PolicySpec:
     )
 
 
+def _hybrids() -> dict[tuple[str, str], str]:
+    """(env id, name) -> file stem of every shipped hybrid (:mod:`agents.handover`)."""
+    from agents import handover
+
+    return {
+        (str(c.get("env")), str(c["name"])): stem
+        for stem in handover.available()
+        for c in [handover.card(stem)]
+    }
+
+
+def _hybrid_spec(stem: str) -> PolicySpec:
+    from agents import handover
+
+    card = handover.card(stem)
+    note = (
+        f"hybrid: {card['classical']}'s coast, a learned gate at {card['decision_altitude']:g} m, "
+        f"{registry_name(card['learned'])}'s burn where the gate hands over"
+    )
+    family = family_of_id(str(card["env"])).name
+    return PolicySpec(
+        str(card["name"]),
+        "hybrid",
+        note,
+        lambda params: handover.load(stem, stage=params),
+        family=family,
+    )
+
+
+def registry_name(stem: str) -> str:
+    """A shipped agent's name (its card's), for notes."""
+    return agent_name(stem) if stem in agents.available() else stem
+
+
 def _model_spec(path: str) -> PolicySpec:
     return PolicySpec(Path(path).name, "model", str(path), lambda _params: _load_model(path))
 
@@ -138,6 +174,7 @@ def entries(
             for name in agents.available()
             if family_of_id(agent_env(name)).name == family
         ]
+        specs += [_hybrid_spec(stem) for (env, _), stem in _hybrids().items() if env == env_id]
     specs += [_model_spec(path) for path in extra_paths or []]
     return specs
 
@@ -152,7 +189,13 @@ def policy_names(env_id: str = ENV_ID) -> tuple[str, ...]:
         for env, name in _shipped()
         if env != env_id and family_of_id(env).name == family
     )
-    return tuple(s.name for s in baselines_for(env_id) if s.evaluable) + tuple(own) + tuple(others)
+    hybrids = sorted(name for env, name in _hybrids() if env == env_id)
+    return (
+        tuple(s.name for s in baselines_for(env_id) if s.evaluable)
+        + tuple(own)
+        + tuple(others)
+        + tuple(hybrids)
+    )
 
 
 def _load_model(name_or_path: str) -> Any:
@@ -166,12 +209,16 @@ def _load_model(name_or_path: str) -> Any:
 
 def resolve_policy(name_or_path: str, env_id: str = ENV_ID) -> tuple[str, Any]:
     """What ``name_or_path`` names in ``env_id``, without building or loading it:
-    ``("baseline", PolicySpec)``, ``("agent", file stem)``, ``("model", path)`` or
+    ``("baseline", PolicySpec)``, ``("agent", file stem)``, ``("hybrid", file stem)``,
+    ``("model", path)`` or
     ``("factory", "module:function")`` (a user's policy factory, imported when built).
     ``ValueError`` for an unknown name, or an agent of another env asked for by its bare name."""
     for spec in baselines_for(env_id):  # an unknown id raises, listing the known ones
         if spec.evaluable and spec.name == name_or_path:
             return "baseline", spec
+    hybrids = _hybrids()
+    if (env_id, name_or_path) in hybrids:
+        return "hybrid", hybrids[(env_id, name_or_path)]
     shipped = _shipped()
     if (env_id, name_or_path) in shipped:
         return "agent", shipped[(env_id, name_or_path)]
@@ -220,6 +267,10 @@ def make_policy(name_or_path: str, params: Any = None, env_id: str = ENV_ID) -> 
     kind, target = resolve_policy(name_or_path, env_id)
     if kind == "baseline":
         return target.build(params if params is not None else env_params(env_id))
+    if kind == "hybrid":
+        from agents import handover
+
+        return handover.load(target, stage=params if params is not None else env_params(env_id))
     if kind == "factory":
         return _factory(target)(params if params is not None else env_params(env_id))
     return _load_model(target)
