@@ -64,6 +64,7 @@ class FitArgs:
     fuel_tolerance: float = arg(5e-4, "fuel / reference at x1 allowed above the cascade's")
     output: Path = arg(handover.HYBRIDS_DIR / "handover-planar.npz", "the gate's file")
     test_set: bool = arg(True, "fly the test sets for the card (after the choice)")
+    notes: str = arg("", "a note for the card (e.g. how this seed was picked)")
 
     def __post_init__(self) -> None:
         if self.train_episodes < 100:
@@ -221,6 +222,8 @@ def card_markdown(card: dict[str, Any]) -> str:
                 f"| {100 * f.get('p_success_reachable', float('nan')):.1f} % "
                 f"| {f['fuel_mean']:.1f} | {f.get('fuel_reference_ratio', float('nan')):.4f} |"
             )
+    if card.get("notes"):
+        lines += ["", card["notes"]]
     lines += ["", f"Fitted in {card['wall_time_s']} s on {card['machine']}.", ""]
     return front_matter(card) + "\n" + "\n".join(lines)
 
@@ -295,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
             for s in SCALES
         },
         "validation": {"chosen": best, "cascade_x1": cascade, "curve": curve},
+        "notes": args.notes,
         "wall_time_s": None,
         "machine": f"{os.uname().machine}, {os.cpu_count()} CPU cores",
     }
@@ -310,7 +314,8 @@ def main(argv: list[str] | None = None) -> int:
         }
     card["wall_time_s"] = round(time.perf_counter() - t0, 1)
     path.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
-    path.with_suffix(".md").write_text(card_markdown(card))
+    if args.test_set:  # the front matter's metrics are the test set's
+        path.with_suffix(".md").write_text(card_markdown(card))
     print(json.dumps({"threshold": gate.threshold, "validation": best}, indent=2))
     return 0
 
