@@ -29,7 +29,7 @@ from softland_env.vertical import ENV_ID, HARD_ENV_ID, VERTICAL, SoftLandingEnv
 from softland_env.planar.family import PLANAR, PLANAR_ENV_ID, SoftLandingPlanarEnv
 from softland_env.planar.params import PlanarParams
 
-__version__ = "0.8.8"
+__version__ = "0.9.0"
 
 #: Every registered env id, family by family.
 ENV_IDS = env_ids()
