@@ -2,7 +2,7 @@
 cascade, what a perfect gate would score, and what a hand-set rule scores beside the learned gate.
 
     python benchmarks/probe_handover.py [--split validation] [--altitudes 2500 1500 1200 900 700]
-        [--decision-altitude 700]
+        [--decision-altitude 700] [--plot docs/figures/handover_decisions.png]
 
 1. **Where the agent can take over.** The cascade flies every episode down to an altitude, the
    planar ``ppo-jax`` from there (every episode handed over; 2500 m is above the start: the
@@ -41,6 +41,38 @@ def ratio(fuel: np.ndarray, success: np.ndarray, reference: np.ndarray) -> float
     return float(np.mean(fuel[used] / reference[used]))
 
 
+def plot(data: dict, hand: dict, x: dict, vx: dict, path: str, split: str) -> None:
+    """Where the gate hands over at x3: the drift x + 8 vx and the cascade's wind estimate at
+    the decision, coloured by the branch flown, open where that branch fails."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = data[3.0]
+    wind = d["features"][:, handover.GATE_FEATURES.index("wind_estimate")]
+    drift = x[3.0] + 8.0 * vx[3.0]
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for handed, colour, label in (
+        (False, "tab:blue", "cascade kept"),
+        (True, "tab:orange", "handed to ppo-jax"),
+    ):
+        rows = hand[3.0] == handed
+        branch = d["learned" if handed else "classical"]["is_success"].astype(bool)
+        ok, bad = rows & branch, rows & ~branch
+        ax.scatter(drift[ok], wind[ok], s=9, c=colour, label=f"{label}, lands")
+        ax.scatter(drift[bad], wind[bad], s=16, facecolors="none", edgecolors=colour,
+                   label=f"{label}, fails")  # fmt: skip
+    ax.set_xlabel("x + 8 s * vx at the decision [m]")
+    ax.set_ylabel("the cascade's wind estimate at the decision [m/s]")
+    ax.set_title(f"handover at 700 m: the gate's choice, x3, {split} set")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="validation", choices=["validation", "test"])
@@ -48,6 +80,7 @@ def main(argv: list[str] | None = None) -> None:
         "--altitudes", type=float, nargs="+", default=[2500, 1500, 1200, 900, 700, 550]
     )
     parser.add_argument("--decision-altitude", type=float, default=handover.DECISION_ALTITUDE)
+    parser.add_argument("--plot", metavar="PNG", help="draw the gate's choices at x3")
     args = parser.parse_args(argv)
     learned = agents.load(LEARNED)
     sets = {s: ScenarioSet(PLANAR_ENV_ID, 1000, args.split, dispersion_scale=s) for s in (1.0, 3.0)}
@@ -92,6 +125,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"   the perfect gate: {score(perfect)}")
     learned_gate = {s: gate.hands_over(d["features"]) for s, d in data.items()}
     print(f"   the shipped learned gate: {score(learned_gate)}")
+    if args.plot:
+        plot(data, learned_gate, x, vx, args.plot, args.split)
     print("   the rule |x + vx T| > d:")
     for horizon in (0.0, 4.0, 8.0, 12.0):
         for drift in (10.0, 15.0, 20.0, 25.0, 30.0):
