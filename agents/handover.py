@@ -176,6 +176,10 @@ class HandoverPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, np.float32)
+        if obs.ndim == 1:  # one env's observation, as a gymnasium loop passes it
+            start = None if episode_start is None else np.atleast_1d(episode_start)
+            actions, state = self.predict(obs[None, :], state, start, deterministic)
+            return actions[0], state
         n = len(obs)
         c_state, l_state, decided, handed = state if state is not None else (None,) * 4
         start = np.ones(n, bool) if episode_start is None else np.asarray(episode_start, bool)

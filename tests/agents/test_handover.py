@@ -60,6 +60,26 @@ def test_a_gate_that_always_hands_over_at_the_start_flies_the_agent(learned, x3)
     assert not np.array_equal(late["fuel_used"], hybrid["fuel_used"])
 
 
+def test_the_hybrid_flies_a_gymnasium_env_one_observation_at_a_time(learned):
+    """An x3 episode from gym.make, one observation per call, as the harness flies it."""
+    import gymnasium as gym
+
+    x3_set = ScenarioSet(ENV, 1000, "validation", dispersion_scale=3.0)
+    scenario = dict(zip(x3_set.family.scenario_keys, x3_set.scenarios[0], strict=True))
+    env = gym.make(ENV)
+    policy = handover.HandoverPolicy(learned, handover.Always(True))
+    obs, _ = env.reset(seed=0, options={"scenario": scenario})
+    state, start, done = None, True, False
+    while not done:
+        action, state = policy.predict(obs, state, episode_start=start)
+        assert action.shape == (3,)
+        obs, _, terminated, truncated, info = env.step(action)
+        start, done = False, terminated or truncated
+    batch = x3_set.evaluate(handover.HandoverPolicy(learned, handover.Always(True)), first=1)
+    assert info["fuel_used"] == pytest.approx(batch.records["fuel_used"][0], rel=1e-9)
+    assert bool(info["is_success"]) == bool(batch.records["is_success"][0])
+
+
 def test_the_fit_learns_which_branch_lands():
     """Synthetic outcomes: the cascade lands where the drift feature is small, the agent
     everywhere; the fitted gate hands over the large drifts and keeps the small ones."""
