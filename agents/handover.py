@@ -231,20 +231,16 @@ def save(path: str | os.PathLike, gate: HandoverGate, meta: dict[str, Any]) -> P
 
 def read(path: str | os.PathLike) -> tuple[HandoverGate, dict[str, Any]]:
     """The gate saved at ``path`` and its record (``ValueError`` for a file that is not one)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"gate file {str(path)!r} does not exist")
+    from agents.npz_policy import read_arrays
+
+    data, meta, layers = read_arrays(path, "gate", "handover gate")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-        meta = json.loads(str(data["meta"]))
         if meta.get("format") != FORMAT:
             raise ValueError(f"format {meta.get('format')!r}, not {FORMAT!r}")
         if meta.get("features") != list(GATE_FEATURES):
             raise ValueError("its features are not this version's GATE_FEATURES")
-        layers = [(data[f"gate/w{i}"], data[f"gate/b{i}"]) for i in range(meta["n_layers"])]
         gate = HandoverGate(layers, data["feature_mean"], data["feature_std"], meta["threshold"])
-    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+    except (KeyError, ValueError) as exc:
         raise ValueError(f"{str(path)!r} is not a saved handover gate: {exc}") from None
     return gate, meta
 

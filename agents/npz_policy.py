@@ -122,19 +122,29 @@ def save_npz(
     return path
 
 
-def load_npz(path: str | os.PathLike) -> NumpyPolicy:
-    """The :class:`NumpyPolicy` saved at ``path`` (``ValueError`` for a file that is not one)."""
+def read_arrays(
+    path: str | os.PathLike, prefix: str, what: str
+) -> tuple[dict[str, np.ndarray], dict[str, Any], list[tuple[np.ndarray, np.ndarray]]]:
+    """The arrays of a saved network, its JSON record ``meta`` and its layers
+    ``<prefix>/w<i>``, ``<prefix>/b<i>`` (``ValueError`` naming ``what`` for a file that is not
+    one)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"policy file {str(path)!r} does not exist")
+        raise ValueError(f"{what} file {str(path)!r} does not exist")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         meta = json.loads(str(data["meta"]))
-        layers = [(data[f"actor/w{i}"], data[f"actor/b{i}"]) for i in range(meta["n_layers"])]
+        layers = [(data[f"{prefix}/w{i}"], data[f"{prefix}/b{i}"]) for i in range(meta["n_layers"])]
     except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{str(path)!r} is not a saved numpy policy: {exc}") from None
+        raise ValueError(f"{str(path)!r} is not a saved {what}: {exc}") from None
+    return data, meta, layers
+
+
+def load_npz(path: str | os.PathLike) -> NumpyPolicy:
+    """The :class:`NumpyPolicy` saved at ``path`` (``ValueError`` for a file that is not one)."""
+    data, meta, layers = read_arrays(path, "actor", "numpy policy")
     return NumpyPolicy(layers, data["log_std"], meta, data.get("obs_mean"), data.get("obs_var"))
 
 
-__all__ = ["FORMAT", "NumpyPolicy", "load_npz", "save_npz"]
+__all__ = ["FORMAT", "NumpyPolicy", "load_npz", "read_arrays", "save_npz"]

@@ -10,15 +10,16 @@ import json
 import numpy as np
 import pytest
 import yaml
+from card_checks import assert_reproduces_check
 
 import agents
 from agents.bc import ImitateArgs, LearnedTeacher, collect, observation_slots, teacher_for
-from agents.make_card import CHECK_KEYS, front_matter
+from agents.make_card import front_matter
 from agents.wrappers import lit_throttle, policy_action
 from softland import registry
 from softland.cli import main as softland_main
 from softland_env import family_of_id
-from softland_env.harness import ScenarioSet, evaluate, scale_sets
+from softland_env.harness import ScenarioSet
 
 ENV = "SoftLandingPlanar-v0"
 PLANAR_AGENTS = [s for s in agents.available() if registry.agent_env(s) == ENV]
@@ -121,22 +122,11 @@ def test_shipped_planar_agent_reproduces_its_card(stem):
     shipped, come out the same: float64 inference (agents.exact), the harness's fixed sets."""
     card = agents.model_card(stem)
     check = card["test_set"]["check"]
-    policy = agents.load(stem)
-    sets = scale_sets(ENV, tuple(float(s) for s in check["by_dispersion_scale"]), 1000, "test")
-    for scale, scenario_set in sets.items():
-        res = evaluate(
-            policy, scenario_set.scenarios[: check["episodes"]], params=scenario_set.params
-        )
-        expected = check["by_dispersion_scale"][f"{scale:g}"]
-        assert set(expected) == {k for k in CHECK_KEYS if k in res.summary}
-        for key, value in expected.items():
-            assert float(res.summary[key]) == pytest.approx(value, rel=1e-12, abs=1e-12), (
-                stem,
-                scale,
-                key,
-            )
+    assert_reproduces_check(agents.load(stem), check, ENV, stem)
+    for scale in check["by_dispersion_scale"]:
+        expected = check["by_dispersion_scale"][scale]
         # the 200 are the first of the card's 1000: its success rate is within reach of theirs
-        full = card["test_set"]["by_dispersion_scale"][f"{scale:g}"]
+        full = card["test_set"]["by_dispersion_scale"][scale]
         assert abs(full["p_success"] - expected["p_success"]) < 0.15, (stem, scale)
 
 

@@ -9,14 +9,15 @@ import json
 import numpy as np
 import pytest
 import yaml
+from card_checks import assert_reproduces_check
 
 import agents
 from agents import handover
 from agents.fit_handover import FitArgs, choose, fit
-from agents.make_card import CHECK_KEYS, front_matter
+from agents.make_card import front_matter
 from baselines.cascade import CascadeGuidancePolicy
 from softland import registry
-from softland_env.harness import ScenarioSet, evaluate, scale_sets
+from softland_env.harness import ScenarioSet
 
 ENV = "SoftLandingPlanar-v0"
 LEARNED = "ppo-jax-planar"
@@ -114,20 +115,7 @@ def test_the_fit_learns_which_branch_lands():
 def test_the_shipped_hybrid_reproduces_its_card():
     (stem,) = handover.available()
     card = handover.card(stem)
-    check = card["test_set"]["check"]
-    policy = handover.load(stem)
-    sets = scale_sets(ENV, tuple(float(s) for s in check["by_dispersion_scale"]), 1000, "test")
-    for scale, scenario_set in sets.items():
-        res = evaluate(
-            policy, scenario_set.scenarios[: check["episodes"]], params=scenario_set.params
-        )
-        expected = check["by_dispersion_scale"][f"{scale:g}"]
-        assert set(expected) == {k for k in CHECK_KEYS if k in res.summary}
-        for key, value in expected.items():
-            assert float(res.summary[key]) == pytest.approx(value, rel=1e-12, abs=1e-12), (
-                scale,
-                key,
-            )
+    assert_reproduces_check(handover.load(stem), card["test_set"]["check"], ENV, stem)
     text = (handover.HYBRIDS_DIR / f"{stem}.md").read_text()
     assert text.startswith(front_matter(card))
     meta = yaml.safe_load(text[4 : text.index("\n---\n", 3)])
