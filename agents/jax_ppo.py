@@ -143,6 +143,12 @@ class JaxPPOArgs:
         "--fuel-ramp-end of the run (0: none)",
     )
     drift_scale: float = arg(25.0, "training env: the drift [m] where the extra price ends")
+    drift_altitude: float = arg(
+        0.0,
+        "training env: read the drift of --drift-fuel-penalty on the last observation above this "
+        "altitude [m] (the handover's decision, agents.handover) instead of the first (0)",
+    )
+    drift_horizon: float = arg(12.0, "training env: the T [s] of the drift |x + vx T|")
     drift_fuel_floor: float = arg(
         1400.0,
         "training env: the fuel [kg] an episode burns free of the extra price (below any "
@@ -193,6 +199,10 @@ class JaxPPOArgs:
             raise ValueError("--drift-fuel-floor must be a finite number of kg >= 0")
         if not self.drift_scale > 0:
             raise ValueError("--drift-scale must be > 0 m")
+        if not (math.isfinite(self.drift_altitude) and self.drift_altitude >= 0):
+            raise ValueError("--drift-altitude must be a finite altitude >= 0 m")
+        if not (math.isfinite(self.drift_horizon) and self.drift_horizon >= 0):
+            raise ValueError("--drift-horizon must be a finite time >= 0 s")
         if self.drift_fuel_penalty > 0 and "Planar" not in self.env:
             raise ValueError("--drift-fuel-penalty needs a planar env (the drift is lateral)")
         if self.cpu_devices < 0:
@@ -630,8 +640,21 @@ def drift_price(first_obs, share, cfg: JaxPPOArgs):
 
     from softland_env.planar.observation import predicted_drift
 
-    small = jnp.clip(1.0 - predicted_drift(first_obs) / cfg.drift_scale, 0.0, 1.0)
+    drift = predicted_drift(first_obs, cfg.drift_horizon)
+    small = jnp.clip(1.0 - drift / cfg.drift_scale, 0.0, 1.0)
     return (cfg.drift_fuel_penalty * share * small).astype(jnp.float32)
+
+
+def drift_observation(read, obs, done, altitude_slot: int, altitude_scale: float, cfg):
+    """The observation the drift price reads next (rows): a new episode's first; then, with
+    ``--drift-altitude``, the latest one above that altitude (frozen once below it), else the
+    episode's first kept."""
+    import jax.numpy as jnp
+
+    if cfg.drift_altitude > 0:
+        above = obs[:, altitude_slot] * altitude_scale > cfg.drift_altitude
+        read = jnp.where(above[:, None], obs, read)
+    return jnp.where(done[:, None], obs, read)
 
 
 def drift_fuel_charge(fuel, fuel_before, first_obs, share, cfg: JaxPPOArgs):
@@ -653,6 +676,11 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
 
     n_obs = int(slots["n_obs"])
     n_act = int(slots["n_act"])
+    altitude_scale = 1.0
+    if cfg.drift_altitude > 0:  # the observation's altitude is h / initial_altitude
+        from softland_env import env_params as env_settings
+
+        altitude_scale = float(env_settings(cfg.env).initial_altitude)
     n_in = n_obs * cfg.frame_stack
     k_stack = cfg.frame_stack
     n_mb = cfg.batch_size // cfg.minibatch_size
@@ -761,7 +789,9 @@ def make_train(cfg: JaxPPOArgs, env, env_params, eval_sets: Mapping[float, np.nd
                     fuel, r["fuel_so_far"], r["first_obs"], share, cfg
                 )
                 drift = {
-                    "first_obs": jnp.where(done[:, None], obs, r["first_obs"]),
+                    "first_obs": drift_observation(
+                        r["first_obs"], obs, done, slots["altitude"], altitude_scale, cfg
+                    ),
                     "fuel_so_far": jnp.where(done, 0.0, fuel),
                 }
             stack = _push_frame(r["stack"], obs, done)
@@ -1235,6 +1265,7 @@ __all__ = [
     "make_env",
     "make_train",
     "drift_fuel_charge",
+    "drift_observation",
     "drift_price",
     "ramp_fuel",
     "ramp_share",

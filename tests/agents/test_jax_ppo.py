@@ -343,6 +343,23 @@ def test_the_drift_charge_over_an_episode_is_the_price_times_the_fuel_beyond_the
     np.testing.assert_allclose(total, [0.1 * 130.0, 0.0], rtol=1e-5)  # 1530 kg; 900 kg (free)
 
 
+def test_the_drift_is_read_at_the_decision_altitude_when_asked():
+    """--drift-altitude 700: the observation read is the latest above 700 m, frozen below it,
+    and a new episode's first; without it, the episode's first throughout."""
+    cfg = J.JaxPPOArgs(env="SoftLandingPlanar-v0", drift_fuel_penalty=0.1, drift_altitude=700.0)
+    first = jnp.zeros((3, 13), jnp.float32)
+    obs = jnp.zeros((3, 13), jnp.float32).at[:, 0].set(jnp.array([0.1, 0.2, 0.3]))
+    obs = obs.at[:, 1].set(jnp.array([900.0, 600.0, 600.0]) / 2000.0)
+    done = jnp.array([False, False, True])
+    read = np.asarray(J.drift_observation(first, obs, done, 1, 2000.0, cfg))
+    np.testing.assert_allclose(read[:, 0], [0.1, 0.0, 0.3])  # above: taken; below: kept; new
+    plain = J.JaxPPOArgs(env="SoftLandingPlanar-v0", drift_fuel_penalty=0.1)
+    read = np.asarray(J.drift_observation(first, obs, done, 1, 2000.0, plain))
+    np.testing.assert_allclose(read[:, 0], [0.0, 0.0, 0.3])
+    with pytest.raises(ValueError, match="drift-altitude"):
+        J.JaxPPOArgs(env="SoftLandingPlanar-v0", drift_altitude=-1.0)
+
+
 def test_the_drift_price_needs_a_planar_env_and_sane_settings():
     with pytest.raises(ValueError, match="planar"):
         J.JaxPPOArgs(env="SoftLanding-v0", drift_fuel_penalty=0.1)
