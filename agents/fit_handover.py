@@ -183,7 +183,7 @@ def card_markdown(card: dict[str, Any]) -> str:
         "predicted chances). It is not one learned network: the cascade is a classical law, the "
         "agent was trained by RL, the gate (an MLP) was fitted to both policies' outcomes on "
         "training scenarios of their own, and the threshold was chosen on the validation sets "
-        "(`agents/fit_handover.py`, docs/baselines.md).",
+        "(`agents/fit_handover.py`, docs/handover.md).",
         "",
         "    " + card["command"],
         "",
@@ -232,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm.auto import tqdm
 
     from agents.make_card import check_figures, test_figures
+    from agents.policy import pretrained_file
 
     args = parse(FitArgs, argv, prog="python -m agents.fit_handover", description=__doc__)
     t0 = time.perf_counter()
@@ -258,13 +259,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"fitting the gate on {len(features)} training outcomes", file=sys.stderr)
     gate = fit(features, landed, args)
     best, curve, cascade = choose(gate, valid, reference, args.fuel_tolerance)
-    learned_file = next(
-        agents.PRETRAINED_DIR / f"{args.learned}{ext}" for ext in (".npz", ".zip")
-        if (agents.PRETRAINED_DIR / f"{args.learned}{ext}").is_file()
-    )  # fmt: skip
     meta = {
         "learned": args.learned,
-        "learned_sha256": handover.file_sha256(learned_file),
+        "learned_sha256": handover.file_sha256(pretrained_file(args.learned)),
         "classical": "cascade-guidance",
         "decision_altitude": args.decision_altitude,
         "fit": {k: (str(v) if isinstance(v, Path) else v)

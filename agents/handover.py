@@ -267,6 +267,7 @@ def load(
     learned agent its record names (``learned``: that agent, already loaded). ``ValueError``
     where the agent's file is not the one the gate was fitted for."""
     import agents
+    from agents.policy import pretrained_file
 
     text = os.fspath(name_or_path)
     path = Path(text) if text.endswith(".npz") or os.sep in text else HYBRIDS_DIR / f"{text}.npz"
@@ -275,12 +276,8 @@ def load(
     gate, meta = read(path)
     if learned is None:
         stem = meta["learned"]
-        agent_file = next(
-            (agents.PRETRAINED_DIR / f"{stem}{ext}" for ext in (".npz", ".zip")
-             if (agents.PRETRAINED_DIR / f"{stem}{ext}").is_file()),
-            None,
-        )  # fmt: skip
-        if agent_file is None or file_sha256(agent_file) != meta["learned_sha256"]:
+        shipped = stem in agents.available()
+        if not shipped or file_sha256(pretrained_file(stem)) != meta["learned_sha256"]:
             raise ValueError(
                 f"the gate {str(path)!r} was fitted for {stem!r} with sha256 "
                 f"{meta['learned_sha256'][:12]}..., which is not the shipped file: refit it "

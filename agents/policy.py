@@ -78,6 +78,16 @@ def available() -> list[str]:
     return sorted(p.stem for pattern in ("*.zip", "*.npz") for p in PRETRAINED_DIR.glob(pattern))
 
 
+def pretrained_file(name: str) -> Path:
+    """The file of the shipped agent ``name``: ``agents/pretrained/<name>.zip`` (an SB3 model),
+    else ``<name>.npz`` (a numpy policy); ``ValueError`` for a name not shipped."""
+    for suffix in (".zip", ".npz"):
+        path = PRETRAINED_DIR / f"{name}{suffix}"
+        if path.is_file():
+            return path
+    raise ValueError(f"unknown agent {name!r}: shipped agents are {available()}")
+
+
 def default_stem(name: str, env_id: str) -> str:
     """The file stem of the agent ``name`` of ``env_id``: ``name`` on SoftLanding-v0,
     ``<name>-<tier>`` elsewhere (``ppo-hard`` on SoftLandingHard-v0, ``ppo-planar`` on
@@ -369,9 +379,7 @@ def load(
                 f"unknown agent {text!r}: shipped agents are {available()}, "
                 "or pass a path to a .zip"
             )
-        path = PRETRAINED_DIR / f"{text}.zip"
-        if not path.is_file():
-            path = PRETRAINED_DIR / f"{text}.npz"
+        path = pretrained_file(text)
         if algo is None:
             algo = text if text in SUPPORTED_ALGOS else None
     else:
